@@ -1,0 +1,52 @@
+"""The CLI as a user meets it: subprocesses, exit codes, one-line errors, nothing half-written."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def genbot(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "genbot.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_generate_stats_describe_split(tmp_path):
+    out = tmp_path / "ds"
+    r = genbot("generate", str(out), "--ids", "quadruped/8,humanoid/12,hexapod/8", "--jobs", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "sag" in r.stdout
+    assert json.loads((out / "index.json").read_text())["robots"][0]["id"] == "humanoid/0012"
+    r = genbot("stats", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "stats.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = genbot("describe", "quadruped/8", "--json")
+    meta = json.loads(r.stdout)
+    assert meta["robot_class"] == "quadruped" and len(meta["joint_descriptors"]) == 12
+    r = genbot("describe", str(out / "humanoid" / "0012" / "robot.xml"))
+    assert r.returncode == 0 and "left_knee_joint" in r.stdout
+    r = genbot("split", "quadruped:train@0.05", "--json")
+    assert len(json.loads(r.stdout)) == 13
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (("describe", "quadruped/999"), "quadruped indices"),
+        (("describe", "nowhere/robot.urdf"), "no such file"),
+        (("describe", "bad.urdf"), "well-formed"),
+        (("generate", "afile"), "not a folder"),
+        (("generate", "newdir", "--classes", "dogs"), "--classes"),
+        (("stats", "missing"), "not found"),
+        (("split", "all:bogus"), "robot selection"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
+    (tmp_path / "bad.urdf").write_text("<robot name='x'><link")
+    (tmp_path / "afile").write_text("x")
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    r = genbot(*args, cwd=tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("genbot: error:")
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
