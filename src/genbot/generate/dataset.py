@@ -11,6 +11,7 @@ import hashlib
 import os
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -144,16 +145,11 @@ def generate(
     jobs = max(1, jobs or os.cpu_count() or 1)
     args = [(str(out), v.robot_class, v.index) for v in variants]
     rows: list[dict[str, Any]] = []
-    if jobs == 1:
-        results = map(_generate_one, args)
-        for row in results:
+    with ProcessPoolExecutor(jobs) if jobs > 1 else nullcontext() as pool:
+        for row in pool.map(_generate_one, args, chunksize=8) if pool else map(_generate_one, args):
             rows.append(row)
-            on_progress and on_progress(row)
-    else:
-        with ProcessPoolExecutor(jobs) as pool:
-            for row in pool.map(_generate_one, args, chunksize=8):
-                rows.append(row)
-                on_progress and on_progress(row)
+            if on_progress is not None:
+                on_progress(row)
     report = GenerationReport(rows)
     write_index(out, report)
     return report

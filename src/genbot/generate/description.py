@@ -110,13 +110,17 @@ def joint_ids(model: mujoco.MjModel, names: list[str]) -> np.ndarray:
     return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names])
 
 
-def set_nominal(model: mujoco.MjModel, data: mujoco.MjData, desc: RobotDescription, height: float) -> None:
-    """Root at (0, 0, height) upright, joints at the nominal pose, velocities zero."""
+def set_pose(model: mujoco.MjModel, data: mujoco.MjData, joint_names: list[str], angles: list[float], height: float) -> None:
+    """Root at (0, 0, height) upright, the named joints at `angles`, velocities zero."""
     mujoco.mj_resetData(model, data)
     data.qpos[:3] = (0.0, 0.0, height)
     data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
-    data.qpos[model.jnt_qposadr[joint_ids(model, desc.joint_names)]] = desc.nominal
+    data.qpos[model.jnt_qposadr[joint_ids(model, joint_names)]] = angles
     mujoco.mj_kinematics(model, data)
+
+
+def set_nominal(model: mujoco.MjModel, data: mujoco.MjData, desc: RobotDescription, height: float) -> None:
+    set_pose(model, data, desc.joint_names, desc.nominal, height)
 
 
 def measure(model: mujoco.MjModel, desc: RobotDescription) -> Measurements:

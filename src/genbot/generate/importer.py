@@ -19,7 +19,7 @@ import numpy as np
 
 from genbot.errors import GenbotError
 from genbot.generate import mjcf
-from genbot.generate.description import RobotDescription, nominal_pose, set_nominal
+from genbot.generate.description import RobotDescription, nominal_pose, set_pose
 from genbot.generate.geometry import aabb, collision_geoms
 from genbot.generate.robot import RobotModel, build_robot
 from genbot.generate.tables import TABLES
@@ -58,8 +58,7 @@ def _leaf_bodies(model: mujoco.MjModel) -> list[int]:
 def find_feet(model: mujoco.MjModel, joint_names: list[str], nominal: list[float]) -> list[str]:
     """Leaf bodies whose lowest collision point at the nominal pose is within FOOT_TOLERANCE of the lowest."""
     data = mujoco.MjData(model)
-    stub = RobotDescription("", "", joint_names, nominal, [], [], [], [], [], [], 0, 0, 0, "", [])
-    set_nominal(model, data, stub, 0.0)
+    set_pose(model, data, joint_names, nominal, 0.0)
     lowest = {b: aabb(model, data, collision_geoms(model, np.array([b])))[0][2] for b in _leaf_bodies(model)}
     if not lowest:
         raise GenbotError("no leaf link with collision geometry: pass --feet NAME,NAME,...")

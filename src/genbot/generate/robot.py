@@ -6,6 +6,7 @@ under the class PD gains and see whether it stays finite and upright.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -100,7 +101,7 @@ def describe_variant(variant: Variant, tree: Tree) -> RobotDescription:
     soft = [
         scale_limits(j.props.lower, j.props.upper, q, restricted.get(j.name, 1.0)) for j, q in zip(joints, nominal)
     ]
-    feet = [link.name for link in tree.links if link.name.endswith("_foot")]
+    feet = [link.name for link in tree.links if re.fullmatch(table.feet_regex, link.name)]
     return RobotDescription(
         name=variant.id.replace("/", "_"),
         robot_class=variant.robot_class,

@@ -98,8 +98,6 @@ class ClassTable:
 
 KNEE_COUNTS: tuple[int, ...] = (0, 1, 2, 3)
 KNEE_LIMIT_FACTORS: tuple[float, ...] = (0.6, 0.2)
-OOD_KNEE_LIMIT_FACTORS: tuple[float, ...] = (0.1, 0.001)
-"""App. D, Table 9: knee-range scales outside the training range."""
 
 
 def _length_variants(kind: str, params: tuple[str, ...]) -> tuple[GeometryVariant, ...]:
@@ -274,7 +272,3 @@ HUMANOID = ClassTable(
 )
 
 TABLES: Mapping[str, ClassTable] = _RO({t.name: t for t in (HUMANOID, QUADRUPED, HEXAPOD)})
-
-HIGH_GAIN_KP: float = 60.0
-HIGH_GAIN_KD: float = 1.0
-"""Gains of the software joint-limit layer while a restricted joint is outside its range (App. E.2)."""
