@@ -21,13 +21,15 @@ if TYPE_CHECKING:
 
 TIMESTEP = 0.005
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
-# Elliptic cones with impratio 100 keep a standing robot from creeping (cpu_sim_bench.md sec. 2/4);
-# Newton with 10 iterations / 20 line-search steps is the cheapest stable budget measured there.
+# Elliptic cones; impratio 10 measured best here: a PD-held quadruped/8 (hexapod/8) slid its feet
+# 4.6 cm (0.6 cm) in 5 s vs 7.2 (4.3) cm at impratio 1 and 80 (7.8) cm at 100, where Newton's
+# 10 iterations no longer converge and float32 MuJoCo Warp departs from C by 0.14 rad within 0.2 s
+# (3e-7 at impratio 10). Newton with 10 iterations / 20 line-search steps (cpu_sim_bench.md sec. 4).
 SIM_OPTIONS = {
     "timestep": TIMESTEP,
     "integrator": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "cone": mujoco.mjtCone.mjCONE_ELLIPTIC,
-    "impratio": 100.0,
+    "impratio": 10.0,
     "solver": mujoco.mjtSolver.mjSOL_NEWTON,
     "iterations": 10,
     "ls_iterations": 20,

@@ -1,0 +1,66 @@
+"""Benchmark: control steps/s of the full locomotion env beside the raw `mujoco.batch` ceiling.
+
+For each robot and env count, the full env (`LocomotionEnv.step` with random actions at
+curriculum 1: observations, 18 reward terms, randomisation, pushes, resets) runs for S seconds
+while the `mujoco.batch` physics calls inside it (`Batch.step(nstep=4)` on the same model and the
+very same states) are timed on their own. The raw ceiling is envs x steps / physics seconds, the
+env figure envs x steps / total seconds, so the ratio is the share of the ceiling the env keeps.
+(A separate raw loop would simulate other states: fallen robots lying still are cheaper than
+robots being reset and falling.) Target: at least 0.70. Run: .venv/bin/python benchmarks/env_step.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.generate.importer import import_robot
+
+ROBOTS = ("quadruped/8", "hexapod/8", "humanoid/12")
+ENV_COUNTS = (256, 1024)
+
+
+def measure(env: LocomotionEnv, seconds: float) -> tuple[float, float]:
+    """(raw physics steps/s, env steps/s) over the same rollout."""
+    sim, physics = env.sim, [0.0]
+    inner = sim.step
+
+    def timed_step(nstep: int) -> None:
+        start = time.perf_counter()
+        inner(nstep)
+        physics[0] += time.perf_counter() - start
+
+    sim.step = timed_step
+    actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+    for _ in range(5):
+        env.step(actions.normal_(0.0, 0.5))
+    physics[0], count, start = 0.0, 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        env.step(actions.normal_(0.0, 0.5))
+        count += 1
+    total = time.perf_counter() - start
+    return count * env.num_envs / physics[0], count * env.num_envs / total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--backend", default="cpu")
+    parser.add_argument("--envs", type=int, nargs="*", default=list(ENV_COUNTS))
+    args = parser.parse_args()
+    print(f"torch threads {torch.get_num_threads()}, backend {args.backend}")
+    print(f"{'robot':14s} {'envs':>5s} {'raw steps/s':>12s} {'env steps/s':>12s} {'env/raw':>8s}")
+    for rid in ROBOTS:
+        robot = import_robot(rid)
+        for n in args.envs:
+            device = "cuda" if args.backend == "warp" and torch.cuda.is_available() else "cpu"
+            env = LocomotionEnv(robot, EnvConfig(num_envs=n, backend=args.backend, device=device, fixed_curriculum=1.0))
+            raw_rate, env_rate = measure(env, args.seconds)
+            print(f"{rid:14s} {n:5d} {raw_rate:12.0f} {env_rate:12.0f} {env_rate / raw_rate:8.2f}")
+
+
+if __name__ == "__main__":
+    main()

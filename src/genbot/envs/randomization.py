@@ -1,0 +1,77 @@
+"""Domain randomisation (paper Table 1), per env and scaled by each env's curriculum coefficient c.
+
+Ranges grow with c from zero (or from their midpoint when not zero-centred) to the table's values.
+Physics parameters are resampled for a random 0.2 % of envs every control step; at construction
+every env is sampled once at its own c (so an evaluation at c = 1 starts fully randomised, unlike
+the released code, whose evaluation envs began at c = 0 values). MuJoCo has one sliding friction
+coefficient, so the static-friction range drives it. Restitution maps to the contact damping ratio
+(1 - 0.5 e: ratios below 0.5 made MuJoCo unstable at our gains) and grows from 0, not from its
+midpoint: a half-bouncy floor at c = 0 would make the easiest stage of the curriculum the bounciest.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from genbot.envs.config import RandomizationConfig
+from genbot.envs.scene import Scene
+from genbot.sim.base import BatchedSim
+
+
+def from_low(lo_hi: tuple[float, float], c: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Uniform on [lo, lo + c*(hi - lo)], with u ~ U(-1, 1)."""
+    lo, hi = lo_hi
+    return lo + c * (hi - lo) * (u + 1) / 2
+
+
+def around_midpoint(lo_hi: tuple[float, float], c: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Uniform on [mid - c*half, mid + c*half], with u ~ U(-1, 1)."""
+    lo, hi = lo_hi
+    return (lo + hi) / 2 + c * (hi - lo) / 2 * u
+
+
+class DomainRandomization:
+    def __init__(self, cfg: RandomizationConfig, scene: Scene, sim: BatchedSim, generator: torch.Generator, device) -> None:
+        self.cfg, self.scene, self.sim, self.gen, self.device = cfg, scene, sim, generator, device
+        n, j = sim.num_envs, scene.num_joints
+        ones = torch.ones(n, j, device=device)
+        self.motor_strength, self.p_factor, self.d_factor = ones.clone(), ones.clone(), ones.clone()
+        self.joint_offset = torch.zeros(n, j, device=device)
+        self.delayed = torch.zeros(n, dtype=torch.bool, device=device)
+        model = scene.model
+        self.base_mass = float(model.body_mass[scene.trunk])
+        self.base_inertia = torch.as_tensor(model.body_inertia[scene.trunk], device=device)
+
+    def _u(self, *shape: int) -> torch.Tensor:
+        return torch.rand(*shape, generator=self.gen, device=self.device) * 2 - 1
+
+    def resample(self, env_ids: torch.Tensor, c: torch.Tensor) -> None:
+        """Draw new physics parameters for `env_ids` at their curriculum coefficients `c`."""
+        if len(env_ids) == 0:
+            return
+        cfg, n, j = self.cfg, len(env_ids), self.scene.num_joints
+        cj = c[:, None]
+        self.delayed[env_ids] = torch.rand(n, generator=self.gen, device=self.device) < cfg.action_delay_chance * c
+        self.motor_strength[env_ids] = around_midpoint(cfg.motor_strength, cj, self._u(n, j))
+        self.p_factor[env_ids] = around_midpoint(cfg.p_gain_factor, cj, self._u(n, j))
+        self.d_factor[env_ids] = around_midpoint(cfg.d_gain_factor, cj, self._u(n, j))
+        self.joint_offset[env_ids] = around_midpoint(cfg.joint_offset, cj, self._u(n, j))
+
+        sim, scene = self.sim, self.scene
+        ids = env_ids.to(sim.device)
+        mass = self.base_mass + around_midpoint(cfg.added_mass, c, self._u(n)).clamp(min=-0.5 * self.base_mass)
+        sim.param("body_mass")[ids, scene.trunk] = mass.to(sim.device, sim.qpos.dtype)
+        ratio = (mass / self.base_mass)[:, None]
+        sim.param("body_inertia")[ids, scene.trunk] = (self.base_inertia * ratio).to(sim.device, sim.qpos.dtype)
+        dofs = scene.dof_adr.to(sim.device)
+        frictionloss = around_midpoint(cfg.joint_friction, cj, self._u(n, j)).to(sim.device, sim.qpos.dtype)
+        armature = around_midpoint(cfg.joint_armature, cj, self._u(n, j)).to(sim.device, sim.qpos.dtype)
+        sim.param("dof_frictionloss")[ids[:, None], dofs] = frictionloss
+        sim.param("dof_armature")[ids[:, None], dofs] = armature
+        friction = around_midpoint(cfg.static_friction, c, self._u(n))
+        sim.param("geom_friction")[ids, :, 0] = friction[:, None].to(sim.device, sim.qpos.dtype)
+        restitution = from_low(cfg.restitution, c, self._u(n))
+        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact; e = 1: underdamped (0.5)
+        sim.param("geom_solref")[ids, :, 1] = damping_ratio[:, None].to(sim.device, sim.qpos.dtype)
+        gravity = around_midpoint(cfg.gravity_z, c, self._u(n))
+        sim.param("opt.gravity")[ids, 2] = gravity.to(sim.device, sim.qpos.dtype)

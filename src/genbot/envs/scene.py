@@ -1,0 +1,124 @@
+"""The simulated scene of one robot: its MjModel prepared for the locomotion MDP, plus index maps.
+
+From a RobotModel (generated or imported) we (1) turn each torque motor into a PD servo
+(force = g*ctrl + b1*q + b2*qd, clamped to the joint's max torque), so the PD law runs at the
+physics rate inside MuJoCo with per-env gains for randomisation and the joint-limit layer;
+(2) add contact sensors (feet vs floor, whole robot vs floor, robot vs itself) that report the
+number of contacts and the net force; and (3) precompute the constants the MDP uses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import torch
+
+from genbot.generate.description import joint_ids, set_nominal
+from genbot.generate.robot import RobotModel
+from genbot.generate.tables import TABLES
+
+# mjtConDataBit found | force, reduced to the net force over all matching contacts.
+_FOUND_FORCE, _NETFORCE = 1 | 2, 3
+SENSOR_DIM = 4  # found count, net force (3)
+
+
+def _contact_sensor(spec: mujoco.MjSpec, name: str, obj: tuple, ref: tuple) -> None:
+    spec.add_sensor(
+        name=name, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=obj[0], objname=obj[1],
+        reftype=ref[0], refname=ref[1], intprm=[_FOUND_FORCE, _NETFORCE, 1],
+    )
+
+
+@dataclass
+class Scene:
+    """A compiled env model and everything the MDP needs to index it, as torch constants."""
+
+    robot: RobotModel
+    model: mujoco.MjModel
+    trunk: int
+    feet: torch.Tensor  # body ids [F]
+    qpos_adr: torch.Tensor  # [J]
+    dof_adr: torch.Tensor  # [J]
+    foot_sensor_adr: torch.Tensor  # [F] start of each foot's (found, force) block
+    robot_sensor_adr: int
+    self_sensor_adr: int
+    nominal: torch.Tensor  # [J]
+    soft_lower: torch.Tensor
+    soft_upper: torch.Tensor
+    restricted: torch.Tensor  # bool [J]
+    max_velocity: torch.Tensor
+    max_torque: torch.Tensor
+    nominal_height: float
+    feet_y_target: float
+    foot_pairs: list[tuple[int, int]]
+    joint_descriptors: torch.Tensor  # d_j [J, 18]
+    general_constants: torch.Tensor  # [11]
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.qpos_adr)
+
+
+def _feet_y_distance(model: mujoco.MjModel, robot: RobotModel, feet: list[int], pairs) -> float:
+    """Mean lateral distance of each left/right foot pair in the trunk frame at the nominal pose."""
+    data = mujoco.MjData(model)
+    set_nominal(model, data, robot.description, robot.measurements.spawn_height)
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.description.trunk_body)
+    rot = data.xmat[trunk].reshape(3, 3)
+    local = (data.xpos[feet] - data.xpos[trunk]) @ rot
+    return float(np.mean([abs(local[a, 1] - local[b, 1]) for a, b in pairs])) if pairs else 0.0
+
+
+def build_scene(robot: RobotModel, device: str | torch.device = "cpu") -> Scene:
+    desc = robot.description
+    spec = robot.spec.copy()
+    kp, kd = desc.kp, desc.kd
+    for actuator, effort in zip(spec.actuators, desc.max_torque):
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        actuator.gainprm = [kp] + [0.0] * 9
+        actuator.biasprm = [0.0, -kp, -kd] + [0.0] * 7
+        actuator.forcerange = [-effort, effort]
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    body = mujoco.mjtObj.mjOBJ_BODY
+    for foot in desc.foot_bodies:
+        _contact_sensor(spec, f"contact_{foot}", (body, foot), (body, "world"))
+    _contact_sensor(spec, "contact_robot", (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body), (body, "world"))
+    _contact_sensor(spec, "contact_self", (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body), (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body))
+    model = spec.compile()
+
+    def sensor_adr(name: str) -> int:
+        return int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+
+    ids = joint_ids(model, desc.joint_names)
+    feet = [mujoco.mj_name2id(model, body, f) for f in desc.foot_bodies]
+    pairs = list(TABLES[desc.robot_class].foot_pairs) if len(feet) == len(TABLES[desc.robot_class].foot_pairs) * 2 else []
+
+    def t(x, dtype=torch.float32):
+        return torch.as_tensor(np.asarray(x), dtype=dtype, device=device)
+
+    return Scene(
+        robot=robot,
+        model=model,
+        trunk=mujoco.mj_name2id(model, body, desc.trunk_body),
+        feet=t(feet, torch.long),
+        qpos_adr=t(model.jnt_qposadr[ids], torch.long),
+        dof_adr=t(model.jnt_dofadr[ids], torch.long),
+        foot_sensor_adr=t([sensor_adr(f"contact_{f}") for f in desc.foot_bodies], torch.long),
+        robot_sensor_adr=sensor_adr("contact_robot"),
+        self_sensor_adr=sensor_adr("contact_self"),
+        nominal=t(desc.nominal),
+        soft_lower=t(desc.soft_lower),
+        soft_upper=t(desc.soft_upper),
+        restricted=t([n in desc.restricted_joints for n in desc.joint_names], torch.bool),
+        max_velocity=t(desc.max_velocity),
+        max_torque=t(desc.max_torque),
+        nominal_height=robot.measurements.spawn_height,
+        feet_y_target=_feet_y_distance(model, robot, feet, pairs),
+        foot_pairs=pairs,
+        joint_descriptors=t(robot.joint_descriptors),
+        general_constants=t(robot.general_constants),
+    )

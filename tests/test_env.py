@@ -1,0 +1,143 @@
+"""The locomotion MDP on real generated robots: shapes, determinism, rewards, limits, curriculum, resets."""
+
+import math
+
+import pytest
+import torch
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.envs import rewards
+from genbot.generate.importer import import_robot
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {rid: import_robot(rid) for rid in ("quadruped/8", "hexapod/8", "humanoid/12", "quadruped/20")}
+
+
+def rollout(env, steps, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    out = []
+    for _ in range(steps):
+        obs, reward, done, extras = env.step(torch.randn(env.num_envs, env.num_actions, generator=gen))
+        out.append((obs["actor"].clone(), obs["critic"].clone(), reward.clone(), done.clone()))
+    return out
+
+
+def test_observation_layout_and_vecenv(robots):
+    from rsl_rl.env import VecEnv
+
+    for rid, feet in (("quadruped/8", 4), ("hexapod/8", 6), ("humanoid/12", 2)):
+        env = LocomotionEnv(robots[rid], EnvConfig(num_envs=8))
+        j = env.num_actions
+        obs = env.get_observations()
+        assert isinstance(env, VecEnv)
+        assert obs["actor"].shape == (8, 3 * j + 9) and obs["critic"].shape == (8, 3 * j + 2 * feet + 13)
+        urma = env.urma_observations()
+        assert urma["joint_obs"].shape == (8, j, 3) and urma["general_obs"].shape == (8, 9)
+        assert urma["joint_descriptors"].shape == (j, 18) and urma["general_constants"].shape == (11,)
+        assert torch.isfinite(obs["critic"]).all()
+
+
+def test_same_seed_same_rollout_on_cpu(robots):
+    a = rollout(LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=16, seed=3, fixed_curriculum=1.0)), 60)
+    b = rollout(LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=16, seed=3, fixed_curriculum=1.0)), 60)
+    for x, y in zip(a, b):
+        for u, v in zip(x, y):
+            assert torch.equal(u, v)
+    c = rollout(LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=16, seed=4, fixed_curriculum=1.0)), 5)
+    assert not torch.equal(a[4][0], c[4][0])
+
+
+@pytest.mark.parametrize("rid,cap", [("quadruped/8", 0.06), ("hexapod/8", 0.06), ("humanoid/12", 0.09)])
+def test_reward_is_clipped_and_bounded_and_terms_logged(robots, rid, cap):
+    env = LocomotionEnv(robots[rid], EnvConfig(num_envs=16, fixed_curriculum=1.0))
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(30):
+        _, reward, _, extras = env.step(0.3 * torch.randn(16, env.num_actions, generator=gen))
+        assert (reward >= 0).all() and (reward <= cap + 1e-6).all()
+    logged = {k.split("/")[-1] for k in extras["log"] if k.startswith("/reward/")}
+    expected = {k for k, v in env.coefficients.items() if v != 0}
+    assert logged == expected and {f"T{i}" for i in range(1, 19)} <= {k.split("_")[0] for k in logged}
+
+
+def test_presets_differ_as_documented():
+    paper, released = rewards.coefficients("paper", "quadruped"), rewards.coefficients("released", "quadruped")
+    assert paper["T10_joint_torque"] == 2.4e-4 and released["T10_joint_torque"] == 2.4e-3
+    assert paper["stand_still"] == 0 and released["stand_still"] == 5.0 and released["T17_feet_force"] == 0
+    assert rewards.coefficients("paper", "humanoid")["T1_xy_tracking"] == 3.0
+    assert rewards.coefficients("paper", "hexapod", {"T5_roll_pitch_angle": 1.0})["T5_roll_pitch_angle"] == 1.0
+
+
+def test_software_knee_limit_layer(robots):
+    robot = robots["quadruped/20"]  # front-left knee restricted to 0.6 of its range
+    env = LocomotionEnv(robot, EnvConfig(num_envs=2, fixed_curriculum=0.0))
+    k = robot.description.joint_names.index("front_left_knee_joint")
+    lo, hi = env.scene.soft_lower[k].item(), env.scene.soft_upper[k].item()
+    assert hi - lo == pytest.approx(0.6 * (robot.description.upper[k] - robot.description.lower[k]))
+    actions = torch.zeros(2, env.num_actions)
+    actions[:, k] = 10.0  # far beyond the restricted range
+    env.step(actions)
+    assert env.sim.ctrl[0, k].item() == pytest.approx(hi, abs=1e-6)
+    # Push the measured knee angle outside: the next step uses the high gains Kp 60 / Kd 1.
+    env.sim.qpos[:, env.scene.qpos_adr[k]] = hi + 0.3
+    env.sim.forward()
+    env._state = env._read_state()
+    env.step(torch.zeros(2, env.num_actions))
+    gain, bias = env.sim.param("actuator_gainprm"), env.sim.param("actuator_biasprm")
+    assert gain[0, k, 0].item() == pytest.approx(60.0) and bias[0, k, 2].item() == pytest.approx(-1.0)
+    other = robot.description.joint_names.index("front_right_knee_joint")
+    assert gain[0, other, 0].item() == pytest.approx(20.0)
+
+
+def test_curriculum_is_per_env(robots):
+    env = LocomotionEnv(robots["hexapod/8"], EnvConfig(num_envs=3))
+    env.curriculum[:] = 0.5
+    env.episode_length_buf[:] = 1000
+    env.tracking_error_sum[:] = torch.tensor([0.1, 0.9, 0.1]) * 1000
+    truncated = torch.tensor([True, True, False])
+    env._update_curriculum(torch.arange(3), truncated)
+    assert env.curriculum.tolist() == pytest.approx([0.51, 0.49, 0.49])
+
+
+def test_terminations_truncations_and_nonfinite_resets(robots):
+    env = LocomotionEnv(robots["humanoid/12"], EnvConfig(num_envs=4, fixed_curriculum=0.0))
+    fell = False
+    for _ in range(100):  # a humanoid with zero actions on Kp 60 falls within 2 s
+        _, _, done, extras = env.step(torch.zeros(4, env.num_actions))
+        fell |= bool((done & ~extras["time_outs"]).any())
+    assert fell
+    env = LocomotionEnv(robots["hexapod/8"], EnvConfig(num_envs=4, episode_length=20, fixed_curriculum=0.0))
+    for i in range(20):
+        _, _, done, extras = env.step(torch.zeros(4, env.num_actions))
+    assert done.all() and extras["time_outs"].all() and (env.episode_length_buf == 0).all()
+    env.sim.qvel[1, 0] = math.nan
+    obs, reward, done, extras = env.step(torch.zeros(4, env.num_actions))
+    assert done[1] and not extras["time_outs"][1] and env.nonfinite_resets == 1
+    assert torch.isfinite(obs["critic"]).all() and torch.isfinite(env.sim.qvel).all()
+
+
+def test_randomization_follows_the_curriculum(robots):
+    env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=64, fixed_curriculum=1.0))
+    friction = env.sim.param("geom_friction")[:, 0, 0]
+    gravity = env.sim.param("opt.gravity")[:, 2]
+    mass = env.sim.param("body_mass")[:, env.scene.trunk]
+    assert friction.min() >= 0.05 and friction.max() <= 2.0 and friction.std() > 0.2
+    assert gravity.min() >= -10.81 and gravity.max() <= -8.81 and gravity.std() > 0.2
+    assert (mass - 6.921).abs().max() <= 2.0 + 1e-9 and mass.std() > 0.5
+    assert env.dr.motor_strength.min() >= 0.5 and env.dr.motor_strength.max() <= 1.5
+    calm = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=8, fixed_curriculum=0.0))
+    assert torch.allclose(calm.sim.param("opt.gravity")[:, 2], torch.tensor(-9.81, dtype=torch.float64), atol=1e-5)
+    assert torch.all(calm.dr.p_factor == 1.0) and not calm.dr.delayed.any()
+    assert (env.commands.abs() <= 1).all()
+
+
+def test_observation_dropout_really_drops(robots):
+    from genbot.envs import RandomizationConfig
+
+    cfg = EnvConfig(num_envs=32, fixed_curriculum=1.0, randomization=RandomizationConfig(joint_dropout_chance=0.5))
+    env = LocomotionEnv(robots["quadruped/8"], cfg)
+    obs = env.step(torch.ones(32, env.num_actions))[0]["actor"]
+    j = env.num_actions
+    zero_pos = (obs[:, :j] == 0).float().mean()
+    assert 0.3 < zero_pos < 0.7
