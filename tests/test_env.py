@@ -141,3 +141,19 @@ def test_observation_dropout_really_drops(robots):
     j = env.num_actions
     zero_pos = (obs[:, :j] == 0).float().mean()
     assert 0.3 < zero_pos < 0.7
+
+
+def test_rsl_rl_ppo_runs_on_the_env(robots, tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=16))
+    cfg = {
+        "num_steps_per_env": 8, "save_interval": 10, "obs_groups": {"actor": ["actor"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", "num_learning_epochs": 1, "num_mini_batches": 2, "learning_rate": 1e-3},
+        "actor": {"class_name": "MLPModel", "hidden_dims": [32], "distribution_cfg": {"class_name": "GaussianDistribution"}},
+        "critic": {"class_name": "MLPModel", "hidden_dims": [32]},
+    }
+    runner = OnPolicyRunner(env, cfg, log_dir=None, device="cpu")
+    before = [p.detach().clone() for p in runner.alg.actor.parameters()]
+    runner.learn(2)
+    assert any(not torch.equal(a, b) for a, b in zip(before, runner.alg.actor.parameters()))

@@ -149,10 +149,14 @@ class LocomotionEnv(VecEnv):
         qpos, qvel = self._sim_get(sim.qpos), self._sim_get(sim.qvel)
         quat = qpos[:, 3:7]
         sensors = self._sim_get(sim.sensordata)
-        foot_blocks = sensors[:, scene.foot_sensor_adr[:, None] + torch.arange(4, device=self.device)]  # [N, F, 4]
-        foot_force = foot_blocks[..., 1:].norm(dim=-1)
-        contact = (foot_blocks[..., 0] > 0) & (foot_force > 1.0)
-        robot_contacts = sensors[:, scene.robot_sensor_adr]
+        nb = len(scene.contact_bodies)
+        blocks = sensors[:, scene.contact_sensor_adr : scene.contact_sensor_adr + 4 * nb].reshape(-1, nb, 4)
+        touching = (blocks[..., 0] > 0) & (blocks[..., 1:].norm(dim=-1) > 1.0)  # [N, B], > 1 N as released
+        feet = blocks[:, scene.foot_slots]
+        foot_force = feet[..., 1:].norm(dim=-1)
+        contact = touching[:, scene.foot_slots]
+        nonfoot = touching.clone()
+        nonfoot[:, scene.foot_slots] = False
         gravity = quat_rotate_inverse(quat, self._down)
         xpos = self._sim_get(sim.xpos)
         feet_local = quat_rotate_inverse(quat, xpos[:, scene.feet] - xpos[:, scene.trunk : scene.trunk + 1])
@@ -168,7 +172,7 @@ class LocomotionEnv(VecEnv):
             "torque": self._sim_get(sim.actuator_force),
             "foot_force": foot_force,
             "contact": contact,
-            "nonfoot_contact": robot_contacts > foot_blocks[..., 0].sum(1),
+            "nonfoot_contact": nonfoot.any(1),
             "self_contact": sensors[:, scene.self_sensor_adr] > 0,
             "feet_y": feet_local[..., 1],
         }

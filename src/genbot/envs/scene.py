@@ -3,8 +3,9 @@
 From a RobotModel (generated or imported) we (1) turn each torque motor into a PD servo
 (force = g*ctrl + b1*q + b2*qd, clamped to the joint's max torque), so the PD law runs at the
 physics rate inside MuJoCo with per-env gains for randomisation and the joint-limit layer;
-(2) add contact sensors (feet vs floor, whole robot vs floor, robot vs itself) that report the
-number of contacts and the net force; and (3) precompute the constants the MDP uses.
+(2) add contact sensors (every robot body vs the floor, and the robot vs itself) that report the
+number of contacts and the net force, i.e. contact forces per body; and (3) precompute the
+constants the MDP uses.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ class Scene:
     feet: torch.Tensor  # body ids [F]
     qpos_adr: torch.Tensor  # [J]
     dof_adr: torch.Tensor  # [J]
-    foot_sensor_adr: torch.Tensor  # [F] start of each foot's (found, force) block
-    robot_sensor_adr: int
+    contact_bodies: torch.Tensor  # body ids [B] with a floor-contact sensor (every robot body), in order
+    contact_sensor_adr: int  # start of B consecutive (found, force x3) blocks
+    foot_slots: torch.Tensor  # [F] positions of the feet within contact_bodies
     self_sensor_adr: int
     nominal: torch.Tensor  # [J]
     soft_lower: torch.Tensor
@@ -84,9 +86,9 @@ def build_scene(robot: RobotModel, device: str | torch.device = "cpu") -> Scene:
         actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
     body = mujoco.mjtObj.mjOBJ_BODY
-    for foot in desc.foot_bodies:
-        _contact_sensor(spec, f"contact_{foot}", (body, foot), (body, "world"))
-    _contact_sensor(spec, "contact_robot", (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body), (body, "world"))
+    robot_bodies = [b.name for b in spec.bodies if b.name != "world"]
+    for name in robot_bodies:
+        _contact_sensor(spec, f"contact_{name}", (body, name), (body, "world"))
     _contact_sensor(spec, "contact_self", (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body), (mujoco.mjtObj.mjOBJ_XBODY, desc.trunk_body))
     model = spec.compile()
 
@@ -107,8 +109,9 @@ def build_scene(robot: RobotModel, device: str | torch.device = "cpu") -> Scene:
         feet=t(feet, torch.long),
         qpos_adr=t(model.jnt_qposadr[ids], torch.long),
         dof_adr=t(model.jnt_dofadr[ids], torch.long),
-        foot_sensor_adr=t([sensor_adr(f"contact_{f}") for f in desc.foot_bodies], torch.long),
-        robot_sensor_adr=sensor_adr("contact_robot"),
+        contact_bodies=t([mujoco.mj_name2id(model, body, b) for b in robot_bodies], torch.long),
+        contact_sensor_adr=sensor_adr(f"contact_{robot_bodies[0]}"),
+        foot_slots=t([robot_bodies.index(f) for f in desc.foot_bodies], torch.long),
         self_sensor_adr=sensor_adr("contact_self"),
         nominal=t(desc.nominal),
         soft_lower=t(desc.soft_lower),

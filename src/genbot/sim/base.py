@@ -27,7 +27,8 @@ PARAM_FIELDS: tuple[str, ...] = (
 )
 """Model fields the environment may randomise per env (MuJoCo names; `opt.` for options)."""
 
-OUTPUT_FIELDS: tuple[str, ...] = ("xpos", "xquat", "sensordata", "actuator_force", "qacc")
+OUTPUT_FIELDS: tuple[str, ...] = ("xpos", "xquat", "cvel", "sensordata", "actuator_force", "qacc")
+"""Body poses, body velocities (com-based 6D), sensors (per-body contact forces), actuator forces."""
 
 
 class BatchedSim(ABC):
