@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede the first mujoco import
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 ROBOTS = SHARED / "robots"

@@ -111,6 +111,147 @@ def cmd_split(args: argparse.Namespace) -> None:
         print(f"# {len(ids)} robots", file=sys.stderr)
 
 
+def _robot(source: str):
+    from genbot.generate.importer import import_robot
+
+    return import_robot(source)
+
+
+def _progress(console, label: str):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(),
+        TextColumn("{task.fields[status]}"), console=console,
+    )
+
+
+def cmd_train_expert(args: argparse.Namespace) -> None:
+    import torch
+
+    from genbot.experts.config import expert_config
+    from genbot.experts.train import train_expert
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    robot = _robot(args.robot)
+    cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
+    total = args.iterations or cfg.iterations_for(robot.description.robot_class)
+    out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
+    console = _console()
+    console.print(f"training {args.robot} ({robot.description.robot_class}, {robot.description.num_joints} joints), preset {args.preset}: "
+                  f"{cfg.num_envs} envs x {cfg.num_steps_per_env} steps x {total} iterations -> {out}")
+    with _progress(console, "train") as progress:
+        task = progress.add_task("iterations", total=total, status="")
+
+        def update(row: dict) -> None:
+            ret = row.get("/episode/return")
+            status = f"{row['/perf/steps_per_second']:.0f} steps/s  return {ret:.1f}" if ret is not None else f"{row['/perf/steps_per_second']:.0f} steps/s"
+            progress.update(task, completed=row["iteration"] + 1, status=status + f"  curriculum {row.get('/env/curriculum', 0):.2f}")
+
+        metrics = train_expert(robot, out, cfg, iterations=total, backend=args.backend, device=args.device,
+                               resume=args.resume, robot_source=args.robot, on_iteration=update)
+    console.print(f"done: {json.dumps(metrics)}")
+
+
+def _policy(path: Path, device: str):
+    from genbot.experts.policy import ExpertPolicy
+
+    return ExpertPolicy(path, device)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> None:
+    from rich.table import Table
+
+    from genbot.experts.evaluate import evaluate
+    from genbot.io import atomic_write_json
+
+    policy = _policy(args.policy, args.device)
+    results = [evaluate(policy, _robot(r), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed).summary()
+               for r in args.robots]
+    table = Table(title=f"evaluation of {args.policy} (curriculum 1, {args.envs} envs, up to 1000 steps)")
+    for col in ("robot", "mean return", "std", "mean length", "fell", "xy error (m/s)"):
+        table.add_column(col)
+    for r in results:
+        table.add_row(r["robot"], f"{r['mean_return']:.2f}", f"{r['std_return']:.2f}", f"{r['mean_length']:.0f}",
+                      f"{r['fall_fraction']:.0%}", f"{r['xy_tracking_error']:.3f}")
+    _console().print(table)
+    if args.json:
+        atomic_write_json(args.json, {"policy": str(args.policy), "results": results})
+
+
+def cmd_collect(args: argparse.Namespace) -> None:
+    from genbot.data.demos import CollectConfig, bytes_per_sample, collect, validate
+
+    policy = _policy(args.expert, args.device)
+    source = args.robot or policy.robot
+    if not source:
+        raise GenbotError(f"--robot: {args.expert} does not name its robot; pass --robot")
+    robot = _robot(source)
+    out = args.out or Path("runs") / "demos" / f"{source.replace('/', '_')}.h5"
+    cfg = CollectConfig(steps=args.steps, num_envs=args.envs, float16=args.float16, compression=args.compression,
+                        backend=args.backend, device=args.device)
+    console = _console()
+    with _progress(console, "collect") as progress:
+        task = progress.add_task("steps", total=args.steps, status="")
+        collect(policy, robot, out, cfg, source, on_block=lambda step: progress.update(task, completed=step))
+    info = validate(out)
+    sizes = bytes_per_sample(robot.description.num_joints, 2 if args.float16 else 4)
+    console.print(f"{out}: {info}; bytes per sample {sizes['genbot']} (paper layout {sizes['paper']}); file {out.stat().st_size} bytes")
+
+
+def cmd_validate_data(args: argparse.Namespace) -> None:
+    from genbot.data.demos import validate
+
+    for path in args.files:
+        print(f"{path}: ok {validate(path)}")
+
+
+def cmd_experts(args: argparse.Namespace) -> None:
+    from rich.table import Table
+
+    from genbot.experts.fanout import run_experts
+    from genbot.generate.splits import select
+
+    ids = [r.id for r in select(args.robots)]
+    console = _console()
+    console.print(f"{len(ids)} robots, executor {args.executor}, preset {args.preset} -> {args.out}")
+    with _progress(console, "experts") as progress:
+        task = progress.add_task("robots", total=len(ids), status="")
+        rows = run_experts(
+            ids, args.out, args.preset, args.executor, workers=args.workers, iterations=args.iterations,
+            num_envs=args.envs, backend=args.backend, device=args.device, address=args.address,
+            gpus_per_task=args.gpus_per_task, retries=args.retries,
+            on_done=lambda row: progress.update(task, advance=1, status=f"{row['robot']}: {row['status']}"),
+        )
+    table = Table(title="experts")
+    for col in ("robot", "status", "seconds", "final train return"):
+        table.add_column(col)
+    for r in rows:
+        ret = r.get("final_train_return")
+        table.add_row(r["robot"], r["status"], f"{r['seconds']:.0f}", "" if ret is None else f"{ret:.1f}")
+    console.print(table)
+    if any(r["status"].startswith("failed") for r in rows):
+        raise GenbotError(f"{sum(r['status'].startswith('failed') for r in rows)} of {len(rows)} robots failed (see the table)")
+
+
+def cmd_play(args: argparse.Namespace) -> None:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from genbot.experts.play import play
+
+    policy = _policy(args.policy, "cpu")
+    out = play(policy, _robot(args.robot), args.video, steps=args.steps, curriculum=args.curriculum)
+    print(f"video: {out}")
+
+
+def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
+    p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
+    p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
+    p.add_argument("--envs", type=int, default=envs_default, help="parallel envs")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="genbot", description="GenBot: cross-embodiment robot learning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -142,6 +283,61 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_split)
+
+    p = sub.add_parser("train-expert", help="train one robot's PPO expert (rsl-rl)")
+    p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
+    p.add_argument("--preset", default="cpu", help="paper (Table 3) or cpu (512 envs, sized for 2 cores)")
+    p.add_argument("--iterations", type=int, help="PPO iterations (default: the preset's for the class)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/experts/<robot>)")
+    p.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    p.add_argument("--save-interval", type=int, help="checkpoint every N iterations")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--threads", type=int, help="torch threads")
+    _add_sim_args(p, None)
+    p.set_defaults(func=cmd_train_expert)
+
+    p = sub.add_parser("evaluate", help="the paper's evaluation protocol for a policy on robots")
+    p.add_argument("policy", type=Path, help="expert checkpoint (.pt) or run folder")
+    p.add_argument("robots", nargs="+")
+    p.add_argument("--json", type=Path, help="write the results here")
+    p.add_argument("--seed", type=int, default=1)
+    _add_sim_args(p, 256)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("collect", help="roll out an expert and write its demonstrations (HDF5)")
+    p.add_argument("expert", type=Path, help="expert checkpoint or run folder")
+    p.add_argument("--robot", help="robot (default: the one the expert was trained on)")
+    p.add_argument("--steps", type=int, default=600)
+    p.add_argument("--out", type=Path, help="file (default runs/demos/<robot>.h5)")
+    p.add_argument("--float16", action="store_true")
+    p.add_argument("--compression", choices=("gzip", "lzf"))
+    _add_sim_args(p, 4096)
+    p.set_defaults(func=cmd_collect)
+
+    p = sub.add_parser("validate-data", help="check demonstration files")
+    p.add_argument("files", nargs="+", type=Path)
+    p.set_defaults(func=cmd_validate_data)
+
+    p = sub.add_parser("experts", help="train experts for many robots (local pool or Ray)")
+    p.add_argument("--robots", required=True, help="selection, e.g. quadruped:train, all:train@0.2, ids")
+    p.add_argument("--out", type=Path, default=Path("runs/experts"))
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--iterations", type=int)
+    p.add_argument("--executor", default="local", choices=("local", "ray"))
+    p.add_argument("--workers", type=int, default=1, help="local executor: parallel robots")
+    p.add_argument("--address", help="Ray cluster address (default: start Ray locally)")
+    p.add_argument("--gpus-per-task", type=float, default=0.0)
+    p.add_argument("--retries", type=int, default=2)
+    _add_sim_args(p, None)
+    p.set_defaults(func=cmd_experts)
+
+    p = sub.add_parser("play", help="render a policy rollout to MP4 (headless: MUJOCO_GL=egl)")
+    p.add_argument("policy", type=Path)
+    p.add_argument("robot")
+    p.add_argument("--video", type=Path, required=True)
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--curriculum", type=float, default=0.0, help="randomisation level of the rollout")
+    p.set_defaults(func=cmd_play)
     return parser
 
 

@@ -1,0 +1,74 @@
+"""Benchmark: train quadruped/8 (the Go2-like reference) with the `cpu` preset for a fixed wall clock.
+
+Issue 4 target: evaluation return >= 30 of 60 after 60 minutes on 2 cores, under the paper's
+protocol (curriculum 1, full randomisation, return until first termination or 1000 steps).
+Prints the learning curve (training return, curriculum, steps/s) and evaluates every saved
+checkpoint, so the curve has evaluation points. Baseline in the same run: a policy that always
+outputs zero (targets at the nominal pose) under the same protocol.
+Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+import torch
+
+from genbot.experts.config import expert_config
+from genbot.experts.evaluate import evaluate
+from genbot.experts.policy import ExpertPolicy
+from genbot.experts.train import train_expert
+from genbot.generate.importer import import_robot
+
+ROBOT = "quadruped/8"
+
+
+class ZeroPolicy:
+    name = "zero"
+
+    def act(self, env):
+        return torch.zeros(env.num_envs, env.num_actions)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--out", type=Path, default=Path("runs/bench_expert"))
+    parser.add_argument("--eval-envs", type=int, default=256)
+    parser.add_argument("--save-interval", type=int, default=150)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    shutil.rmtree(args.out, ignore_errors=True)
+    robot = import_robot(ROBOT)
+    cfg = expert_config("cpu", save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
+    curve = []
+
+    def log(row: dict) -> None:
+        if row["iteration"] % 25 == 0:
+            curve.append({k: row.get(k) for k in ("iteration", "/episode/return", "/env/curriculum", "/perf/steps_per_second", "/episode/length")})
+            print(json.dumps(curve[-1]), flush=True)
+
+    start = time.time()
+    metrics = train_expert(robot, args.out, cfg, robot_source=ROBOT, on_iteration=log, max_seconds=args.minutes * 60)
+    print(f"trained {metrics['iterations']} iterations, {metrics['env_steps']:.3g} env steps in {time.time() - start:.0f} s "
+          f"({metrics['env_steps'] / (time.time() - start):.0f} steps/s incl. PPO updates)")
+    steps_per_iter = cfg.num_envs * cfg.num_steps_per_env
+    print(f"{'iteration':>9s} {'env steps':>10s} {'eval return @c=1':>17s} {'length':>7s} {'fell':>5s} {'xy err':>7s}")
+    checkpoints = sorted((args.out / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    for path in checkpoints:
+        it = int(path.stem.split("_")[1])
+        r = evaluate(ExpertPolicy(path), robot, ROBOT, num_envs=args.eval_envs)
+        print(f"{it:9d} {it * steps_per_iter:10.3g} {r.mean_return:17.2f} {r.mean_length:7.0f} {r.fall_fraction:5.0%} {r.xy_tracking_error:7.3f}", flush=True)
+    final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
+    baseline = evaluate(ZeroPolicy(), robot, ROBOT, num_envs=args.eval_envs)
+    print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
+    (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
+    print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x)")
+
+
+if __name__ == "__main__":
+    main()

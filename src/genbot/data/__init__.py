@@ -1,0 +1,1 @@
+"""Expert demonstrations on disk (HDF5)."""

@@ -1,0 +1,171 @@
+"""Expert demonstrations as HDF5, one file per robot, in the URMA layout.
+
+Per step and env: the joint observations o_j [J, 3], the varying part of o_g [9] (trunk angular
+velocity, command, gravity) and the expert's raw actions [J] (before the action scale), plus the
+done flag. Once per robot: the joint descriptors d_j [J, 18] and the constant part of o_g [11].
+The paper stored d_j and the constants in every sample (21J + 20 floats of observation); storing
+them once cuts a sample to 3J + 9 (+ J actions). Datasets are chunked by (100 steps, 128 envs),
+the distillation loader's slice, optionally float16 and compressed.
+
+Files are written as `<name>.partial` and renamed when complete; an interrupted collection
+resumes from the last complete 100-step block of the partial file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import h5py
+import numpy as np
+import torch
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.errors import GenbotError
+from genbot.experts.policy import Policy
+from genbot.generate.robot import RobotModel
+
+SCHEMA = "genbot-demonstrations"
+SCHEMA_VERSION = 1
+BLOCK_STEPS = 100  # steps per chunk and per resumable block
+CHUNK_ENVS = 128
+PER_STEP = ("joint_obs", "general_obs", "actions", "dones")
+PER_ROBOT = ("joint_descriptors", "general_constants")
+
+
+def bytes_per_sample(num_joints: int, float_bytes: int = 4) -> dict[str, int]:
+    """Observation + action bytes of one (step, env) sample in this layout and in the paper's."""
+    ours = float_bytes * (3 * num_joints + 9 + num_joints) + 1  # + done flag
+    paper = float_bytes * (21 * num_joints + 20 + num_joints)
+    return {"genbot": ours, "paper": paper}
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    steps: int = 600
+    num_envs: int = 4096
+    float16: bool = False
+    compression: str | None = None  # None, "gzip" or "lzf"
+    backend: str = "cpu"
+    device: str = "cpu"
+    seed: int = 7
+
+
+def _create(path: Path, cfg: CollectConfig, robot: RobotModel, source: str, policy_name: str) -> h5py.File:
+    j = robot.description.num_joints
+    dtype = np.float16 if cfg.float16 else np.float32
+    chunk_envs = min(CHUNK_ENVS, cfg.num_envs)
+    chunk_steps = min(BLOCK_STEPS, cfg.steps)
+    f = h5py.File(path, "w")
+    f.attrs.update(
+        schema=SCHEMA, schema_version=SCHEMA_VERSION, robot=source, robot_class=robot.description.robot_class,
+        num_joints=j, steps=cfg.steps, num_envs=cfg.num_envs, steps_written=0, policy=policy_name,
+        joint_names=np.array(robot.description.joint_names, dtype=h5py.string_dtype()), seed=cfg.seed,
+    )
+    shapes = {"joint_obs": (j, 3), "general_obs": (9,), "actions": (j,), "dones": ()}
+    for name, tail in shapes.items():
+        f.create_dataset(
+            name, shape=(cfg.steps, cfg.num_envs, *tail), dtype=bool if name == "dones" else dtype,
+            chunks=(chunk_steps, chunk_envs, *tail), compression=cfg.compression,
+        )
+    f.create_dataset("joint_descriptors", data=robot.joint_descriptors.astype(np.float32))
+    f.create_dataset("general_constants", data=robot.general_constants.astype(np.float32))
+    return f
+
+
+def collect(
+    policy: Policy, robot: RobotModel, out: Path, cfg: CollectConfig, source: str,
+    on_block: Callable[[int], None] | None = None,
+) -> Path:
+    """Roll out `policy` deterministically at curriculum 1 and write `out` (resuming a partial file)."""
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial")
+    if out.exists():
+        validate(out)
+        return out
+    start = 0
+    if partial.exists():
+        try:
+            f = h5py.File(partial, "r+")
+            same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"])) == (cfg.steps, cfg.num_envs, source)
+            start = int(f.attrs["steps_written"]) if same else -1
+            if not same:
+                f.close()
+        except OSError:
+            start = -1
+        if start < 0:
+            partial.unlink()
+            start = 0
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if start == 0:
+        f = _create(partial, cfg, robot, source, policy.name)
+    env = LocomotionEnv(robot, EnvConfig(num_envs=cfg.num_envs, backend=cfg.backend, device=cfg.device, seed=cfg.seed + start, fixed_curriculum=1.0))
+    try:
+        step = start
+        while step < cfg.steps:
+            block = min(BLOCK_STEPS, cfg.steps - step)
+            buffers = {k: [] for k in PER_STEP}
+            for _ in range(block):
+                urma = env.urma_observations()
+                joint_obs, general_obs = urma["joint_obs"].cpu().numpy(), urma["general_obs"].cpu().numpy()
+                actions = policy.act(env)
+                _, _, done, _ = env.step(actions)
+                buffers["joint_obs"].append(joint_obs)
+                buffers["general_obs"].append(general_obs)
+                buffers["actions"].append(actions.cpu().numpy())
+                buffers["dones"].append(done.cpu().numpy())
+            for name, values in buffers.items():
+                f[name][step : step + block] = np.stack(values)
+            step += block
+            f.attrs["steps_written"] = step
+            f.flush()
+            if on_block is not None:
+                on_block(step)
+    finally:
+        f.close()
+    os.replace(partial, out)
+    return out
+
+
+def validate(path: Path) -> dict[str, object]:
+    """Check a demonstration file; a clear GenbotError for truncated, partial or foreign files."""
+    path = Path(path)
+    if not path.is_file():
+        raise GenbotError(f"dataset {path}: not found")
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("schema") != SCHEMA:
+                raise GenbotError(f"dataset {path}: not a GenBot demonstration file (schema {f.attrs.get('schema')!r})")
+            version = int(f.attrs["schema_version"])
+            if version != SCHEMA_VERSION:
+                raise GenbotError(f"dataset {path}: schema version {version}, this GenBot reads {SCHEMA_VERSION}")
+            missing = [k for k in PER_STEP + PER_ROBOT if k not in f]
+            if missing:
+                raise GenbotError(f"dataset {path}: missing datasets {', '.join(missing)}")
+            steps, envs, j = int(f.attrs["steps"]), int(f.attrs["num_envs"]), int(f.attrs["num_joints"])
+            if int(f.attrs["steps_written"]) != steps:
+                raise GenbotError(f"dataset {path}: incomplete ({int(f.attrs['steps_written'])} of {steps} steps written)")
+            expected = {"joint_obs": (steps, envs, j, 3), "general_obs": (steps, envs, 9), "actions": (steps, envs, j),
+                        "dones": (steps, envs), "joint_descriptors": (j, 18), "general_constants": (11,)}
+            for name, shape in expected.items():
+                if f[name].shape != shape:
+                    raise GenbotError(f"dataset {path}: {name} has shape {f[name].shape}, expected {shape}")
+            last = f["actions"][steps - 1, : min(envs, 8)]
+            if not np.isfinite(last).all():
+                raise GenbotError(f"dataset {path}: non-finite actions in the last step")
+            return {"robot": str(f.attrs["robot"]), "steps": steps, "num_envs": envs, "num_joints": j,
+                    "dtype": str(f["actions"].dtype), "compression": f["actions"].compression}
+    except OSError as e:
+        raise GenbotError(f"dataset {path}: not a readable HDF5 file ({e})") from None
+    except KeyError as e:
+        raise GenbotError(f"dataset {path}: missing attribute {e}") from None
+
+
+def read(path: Path) -> dict[str, np.ndarray]:
+    validate(path)
+    with h5py.File(path, "r") as f:
+        return {k: f[k][()] for k in PER_STEP + PER_ROBOT}
+
+

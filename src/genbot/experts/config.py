@@ -1,0 +1,101 @@
+"""PPO presets for per-robot experts: `paper` (Table 3 exactly) and `cpu` (a 2-core machine).
+
+`cpu` keeps every PPO hyper-parameter of Table 3 and changes only what a 2-core machine forces:
+512 envs instead of 4096 (the batch is 12,288 instead of 98,304; 4 mini-batches of 3,072), a few
+thousand iterations instead of 17,500, empirical observation normalisation, and a curriculum step
+of 0.05 instead of 0.01, because with 512 envs each env ends only about one episode a minute and
++0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from genbot.errors import GenbotError
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    num_envs: int = 4096
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 1e-3
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    entropy_coef: float = 0.002
+    gamma: float = 0.99
+    lam: float = 0.95
+    clip_param: float = 0.2
+    max_grad_norm: float = 1.0
+    value_loss_coef: float = 1.0
+    init_std: float = 1.0
+    hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    obs_normalization: bool = False
+    iterations: dict[str, int] = field(default_factory=lambda: {"quadruped": 17500, "hexapod": 17500, "humanoid": 42500})
+    save_interval: int = 1000
+    curriculum_step: float = 0.01
+    seed: int = 42
+
+    def iterations_for(self, robot_class: str) -> int:
+        return self.iterations[robot_class]
+
+    def rsl_rl(self) -> dict[str, Any]:
+        """The train_cfg dict rsl-rl-lib 5.5.1's OnPolicyRunner/PPO expect."""
+        return {
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": self.save_interval,
+            "obs_groups": {"actor": ["actor"], "critic": ["critic"]},
+            "algorithm": {
+                "class_name": "PPO",
+                "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches,
+                "learning_rate": self.learning_rate,
+                "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+                "entropy_coef": self.entropy_coef,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "clip_param": self.clip_param,
+                "max_grad_norm": self.max_grad_norm,
+                "value_loss_coef": self.value_loss_coef,
+                "use_clipped_value_loss": True,
+            },
+            "actor": {
+                "class_name": "MLPModel",
+                "hidden_dims": list(self.hidden_dims),
+                "activation": self.activation,
+                "obs_normalization": self.obs_normalization,
+                "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std},
+            },
+            "critic": {
+                "class_name": "MLPModel",
+                "hidden_dims": list(self.hidden_dims),
+                "activation": self.activation,
+                "obs_normalization": self.obs_normalization,
+            },
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+PRESETS: dict[str, ExpertConfig] = {
+    "paper": ExpertConfig(),
+    "cpu": ExpertConfig(
+        num_envs=512,
+        obs_normalization=True,
+        iterations={"quadruped": 2500, "hexapod": 2500, "humanoid": 4000},
+        save_interval=100,
+        curriculum_step=0.05,
+    ),
+}
+
+
+def expert_config(preset: str, **overrides: Any) -> ExpertConfig:
+    if preset not in PRESETS:
+        raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
+    known = {k: v for k, v in overrides.items() if v is not None}
+    return replace(PRESETS[preset], **known)

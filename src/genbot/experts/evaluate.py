@@ -1,0 +1,69 @@
+"""The paper's evaluation protocol (facts file 5.8, without its quirks).
+
+Curriculum coefficient 1 for every env (full randomisation, noise, pushes, full penalties) with
+parameters randomised from the first step; N parallel envs; each env's undiscounted return is
+summed until its first termination or time-out (at most 1000 steps = at most 60, or 90 for
+humanoids); the robot's score is the mean over envs. Works for any `Policy`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.experts.policy import Policy
+from genbot.generate.robot import RobotModel
+
+
+@dataclass
+class Evaluation:
+    robot: str
+    num_envs: int
+    mean_return: float
+    std_return: float
+    mean_length: float
+    fall_fraction: float
+    xy_tracking_error: float
+    terms: dict[str, float]
+    returns: list[float]
+
+    def summary(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "returns"}
+
+
+def evaluate(
+    policy: Policy, robot: RobotModel, name: str, num_envs: int = 256, backend: str = "cpu", device: str = "cpu",
+    seed: int = 1, max_speed: float | None = None,
+) -> Evaluation:
+    env = LocomotionEnv(robot, EnvConfig(num_envs=num_envs, backend=backend, device=device, seed=seed, fixed_curriculum=1.0))
+    n = num_envs
+    total, length = torch.zeros(n), torch.zeros(n)
+    error = torch.zeros(n)
+    fell = torch.zeros(n, dtype=torch.bool)
+    active = torch.ones(n, dtype=torch.bool)
+    terms: dict[str, torch.Tensor] = {}
+    for _ in range(env.max_episode_length):
+        if max_speed is not None:
+            env.commands.clamp_(-max_speed, max_speed)
+        actions = policy.act(env)
+        _, reward, done, extras = env.step(actions)
+        reward, done = reward.cpu(), done.cpu()
+        total += reward * active
+        length += active.float()
+        error += env._state["lin_vel"][:, :2].sub(env.commands[:, :2]).abs().mean(1).cpu() * active
+        for key, value in extras["log"].items():
+            if key.startswith("/reward/"):
+                terms[key[8:]] = terms.get(key[8:], 0.0) + float(value)
+        fell |= done & ~extras["time_outs"].cpu() & active
+        active &= ~done
+        if not active.any():
+            break
+    return Evaluation(
+        robot=name, num_envs=n, mean_return=float(total.mean()), std_return=float(total.std()),
+        mean_length=float(length.mean()), fall_fraction=float(fell.float().mean()),
+        xy_tracking_error=float((error / length.clamp(min=1)).mean()),
+        terms={k: v for k, v in terms.items()}, returns=total.tolist(),
+    )

@@ -1,0 +1,38 @@
+"""Render a policy rollout to MP4 with MuJoCo's offscreen renderer (headless: MUJOCO_GL=egl or osmesa)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.experts.policy import Policy
+from genbot.generate.robot import RobotModel
+from genbot.io import atomic_write_bytes
+
+
+def play(policy: Policy, robot: RobotModel, out: Path, steps: int = 500, curriculum: float = 0.0,
+         width: int = 640, height: int = 480, seed: int = 0) -> Path:
+    import imageio.v2 as imageio
+
+    env = LocomotionEnv(robot, EnvConfig(num_envs=1, seed=seed, fixed_curriculum=curriculum))
+    model = env.scene.model
+    data = mujoco.MjData(model)
+    camera = mujoco.MjvCamera()
+    camera.distance = max(1.5, 4.0 * env.scene.nominal_height)
+    camera.elevation, camera.azimuth = -15.0, 135.0
+    out = Path(out)
+    tmp = out.with_name(f".{out.name}.tmp.mp4")
+    with mujoco.Renderer(model, height, width) as renderer, imageio.get_writer(tmp, fps=int(round(1 / env.dt)), macro_block_size=1) as writer:
+        for _ in range(steps):
+            env.step(policy.act(env))
+            env.sim.batch.get_data(0, data)
+            mujoco.mj_forward(model, data)
+            camera.lookat[:] = data.qpos[:3] * np.array([1.0, 1.0, 0.6])
+            renderer.update_scene(data, camera)
+            writer.append_data(renderer.render())
+    atomic_write_bytes(out, tmp.read_bytes())
+    tmp.unlink()
+    return out

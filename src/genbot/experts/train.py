@@ -1,0 +1,171 @@
+"""Train one PPO expert (rsl-rl-lib) on one robot: checkpoints, resume, TensorBoard, metrics.
+
+The PPO algorithm, its networks and storage are rsl-rl's (`OnPolicyRunner` builds them); this
+module only drives the rollout/update loop so that it can show a progress bar, log the env's
+per-term rewards and curriculum, checkpoint atomically (including the per-env curriculum, so a
+resumed run continues where it stopped) and save the finished work on Ctrl-C.
+
+Run folder: `config.json`, `checkpoints/model_<it>.pt`, `latest.pt`, `tb/` (TensorBoard),
+`progress.jsonl` (one line per iteration), `metrics.json` (written when training completes).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.errors import GenbotError
+from genbot.experts.config import ExpertConfig
+from genbot.generate.robot import RobotModel
+from genbot.io import atomic_write_bytes, atomic_write_json, read_json
+
+LATEST = "latest.pt"
+
+
+def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
+    from rsl_rl.runners import OnPolicyRunner
+
+    return OnPolicyRunner(env, cfg.rsl_rl(), log_dir=None, device=device)
+
+
+def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
+    state = runner.alg.save()
+    state.update(iter=iteration, curriculum=env.curriculum.cpu(), infos=extra)
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: Path, map_location: str = "cpu") -> dict[str, Any]:
+    try:
+        return torch.load(path, map_location=map_location, weights_only=False)
+    except FileNotFoundError:
+        raise GenbotError(f"checkpoint {path}: not found") from None
+    except Exception as e:
+        raise GenbotError(f"checkpoint {path}: not a readable PyTorch checkpoint ({e})") from None
+
+
+def train_expert(
+    robot: RobotModel,
+    out: Path,
+    cfg: ExpertConfig,
+    iterations: int | None = None,
+    backend: str = "cpu",
+    device: str = "cpu",
+    resume: bool = False,
+    robot_source: str | None = None,
+    on_iteration: Callable[[dict[str, Any]], None] | None = None,
+    max_seconds: float | None = None,
+) -> dict[str, Any]:
+    """Train (or resume) and return the final metrics; checkpoints land in `out`.
+
+    `max_seconds` bounds the wall clock: training stops after the iteration that crosses it,
+    with a final checkpoint, and the metrics record how far it got.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+
+    desc = robot.description
+    total = iterations if iterations is not None else cfg.iterations_for(desc.robot_class)
+    env_cfg = EnvConfig(num_envs=cfg.num_envs, backend=backend, device=device, seed=cfg.seed, curriculum_step=cfg.curriculum_step)
+    latest = out / LATEST
+    if latest.exists() and not resume:
+        raise GenbotError(f"{out}: holds a training run already; pass --resume to continue it or choose another --out")
+    torch.manual_seed(cfg.seed)
+    env = LocomotionEnv(robot, env_cfg)
+    runner = make_runner(env, cfg, device)
+    start = 0
+    if resume and latest.exists():
+        state = load_checkpoint(latest, device)
+        runner.alg.load(state, None, True)
+        env.curriculum[:] = state["curriculum"].to(env.device)
+        start = int(state["iter"]) + 1
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(
+        out / "config.json",
+        {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
+         "env": {k: v for k, v in asdict(env_cfg).items() if k != "randomization"}, "iterations": total,
+         "backend": backend, "device": device},
+    )
+    writer = SummaryWriter(str(out / "tb"), purge_step=start)
+    alg = runner.alg
+    obs = env.get_observations().to(device)
+    alg.train_mode()
+    steps_per_iter = cfg.num_envs * cfg.num_steps_per_env
+    info = {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "num_joints": desc.num_joints,
+            "train_cfg": cfg.rsl_rl()}
+    returns: list[float] = []
+    it = start - 1
+    began = time.monotonic()
+    try:
+        for it in range(start, total):
+            if max_seconds is not None and time.monotonic() - began > max_seconds:
+                it -= 1
+                save_checkpoint(out / "checkpoints" / f"model_{it + 1}.pt", runner, env, it, info)
+                save_checkpoint(latest, runner, env, it, info)
+                break
+            t0 = time.perf_counter()
+            logs: dict[str, list[float]] = {}
+            with torch.inference_mode():
+                for _ in range(cfg.num_steps_per_env):
+                    actions = alg.act(obs)
+                    obs, rewards, dones, extras = env.step(actions)
+                    alg.process_env_step(obs, rewards, dones, extras)
+                    for key, value in extras["log"].items():
+                        logs.setdefault(key, []).append(float(value))
+                alg.compute_returns(obs)
+            t1 = time.perf_counter()
+            losses = alg.update()
+            t2 = time.perf_counter()
+            row = {k: sum(v) / len(v) for k, v in logs.items()}
+            row.update({f"/loss/{k}": float(v) for k, v in losses.items()})
+            row.update(
+                {"iteration": it, "/perf/steps_per_second": steps_per_iter / (t2 - t0), "/perf/collect_s": t1 - t0,
+                 "/perf/update_s": t2 - t1, "/policy/learning_rate": float(alg.learning_rate),
+                 "/policy/action_std": float(alg.get_policy().output_std.detach().mean())}
+            )
+            if "/episode/return" in row:
+                returns.append(row["/episode/return"])
+            for key, value in row.items():
+                if key != "iteration":
+                    writer.add_scalar(key.lstrip("/"), value, it)
+            with open(out / "progress.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
+            if on_iteration is not None:
+                on_iteration(row)
+            if (it + 1) % cfg.save_interval == 0 or it + 1 == total:
+                save_checkpoint(out / "checkpoints" / f"model_{it + 1}.pt", runner, env, it, info)
+                save_checkpoint(latest, runner, env, it, info)
+    except KeyboardInterrupt:
+        if it >= start:
+            save_checkpoint(latest, runner, env, it, info)
+        writer.close()
+        raise
+    writer.close()
+    metrics = {
+        "robot": robot_source or desc.name,
+        "iterations": it + 1,
+        "env_steps": (it + 1) * steps_per_iter,
+        "wall_seconds": time.monotonic() - began,
+        "final_train_return": returns[-1] if returns else None,
+        "final_curriculum": float(env.curriculum.mean()),
+    }
+    atomic_write_json(out / "metrics.json", metrics)
+    return metrics
+
+
+def training_complete(out: Path) -> bool:
+    """A finished run has metrics.json (written last) and its latest checkpoint."""
+    if not (out / "metrics.json").is_file() or not (out / LATEST).is_file():
+        return False
+    try:
+        read_json(out / "metrics.json")
+    except GenbotError:
+        return False
+    return True

@@ -1,0 +1,151 @@
+"""Experts on a real generated robot: PPO iterations, resume, evaluation, demonstrations, fan-out."""
+
+import json
+import os
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from genbot.data.demos import CollectConfig, collect, read, validate
+from genbot.errors import GenbotError
+from genbot.experts.config import expert_config
+from genbot.experts.evaluate import evaluate
+from genbot.experts.fanout import run_experts
+from genbot.experts.policy import ExpertPolicy
+from genbot.experts.train import load_checkpoint, make_runner, train_expert
+from genbot.generate.importer import import_robot
+
+TINY = dict(num_envs=16, num_steps_per_env=8, hidden_dims=(32, 32), save_interval=2)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return import_robot("quadruped/8")
+
+
+@pytest.fixture(scope="module")
+def run(robot, tmp_path_factory):
+    out = tmp_path_factory.mktemp("expert")
+    train_expert(robot, out, expert_config("cpu", **TINY), iterations=3, robot_source="quadruped/8")
+    return out
+
+
+def test_training_changes_the_policy_and_checkpoints(robot, run):
+    from genbot.envs import EnvConfig, LocomotionEnv
+
+    assert (run / "latest.pt").is_file() and (run / "checkpoints" / "model_2.pt").is_file()
+    assert (run / "metrics.json").is_file() and list((run / "tb").iterdir())
+    cfg = expert_config("cpu", **TINY)
+    torch.manual_seed(cfg.seed)
+    fresh = make_runner(LocomotionEnv(robot, EnvConfig(num_envs=16)), cfg, "cpu").alg.save()["actor_state_dict"]
+    trained = load_checkpoint(run / "latest.pt")["actor_state_dict"]
+    assert any(not torch.equal(fresh[k], trained[k]) for k in fresh)
+    rows = [json.loads(line) for line in (run / "progress.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1, 2] and all("/reward/T1_xy_tracking" in r for r in rows)
+
+
+def test_resume_continues_from_the_last_checkpoint(robot, run, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(run, out)
+    with pytest.raises(GenbotError, match="--resume"):
+        train_expert(robot, out, expert_config("cpu", **TINY), iterations=5)
+    train_expert(robot, out, expert_config("cpu", **TINY), iterations=5, resume=True)
+    rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1, 2, 3, 4]
+    assert load_checkpoint(out / "latest.pt")["iter"] == 4
+
+
+def test_evaluate_gives_finite_per_robot_numbers(robot, run):
+    result = evaluate(ExpertPolicy(run), robot, "quadruped/8", num_envs=8)
+    assert np.isfinite(result.mean_return) and 0 <= result.mean_return <= 60
+    assert len(result.returns) == 8 and 1 <= result.mean_length <= 1000
+    with pytest.raises(GenbotError, match="joints"):
+        evaluate(ExpertPolicy(run), import_robot("hexapod/8"), "hexapod/8", num_envs=2)
+
+
+def test_collect_reads_back_bit_exact_and_resumes(robot, run, tmp_path):
+    policy = ExpertPolicy(run)
+    cfg = CollectConfig(steps=120, num_envs=8)
+    path = collect(policy, robot, tmp_path / "a.h5", cfg, "quadruped/8")
+    data = read(path)
+    assert data["joint_obs"].shape == (120, 8, 12, 3) and data["actions"].shape == (120, 8, 12)
+    np.testing.assert_array_equal(data["joint_descriptors"], robot.joint_descriptors)
+    # The same deterministic rollout, recorded in memory, equals the file bit for bit.
+    from genbot.envs import EnvConfig, LocomotionEnv
+
+    env = LocomotionEnv(robot, EnvConfig(num_envs=8, seed=cfg.seed, fixed_curriculum=1.0))
+    for t in range(120):
+        urma = env.urma_observations()
+        assert np.array_equal(urma["joint_obs"].numpy(), data["joint_obs"][t])
+        assert np.array_equal(urma["general_obs"].numpy(), data["general_obs"][t])
+        actions = policy.act(env)
+        assert np.array_equal(actions.numpy(), data["actions"][t])
+        env.step(actions)
+
+    def interrupt(step):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        collect(policy, robot, tmp_path / "b.h5", CollectConfig(steps=150, num_envs=4, float16=True, compression="gzip"), "quadruped/8", on_block=interrupt)
+    partial = tmp_path / "b.h5.partial"
+    assert partial.exists() and not (tmp_path / "b.h5").exists()
+    with h5py.File(partial) as f:
+        assert f.attrs["steps_written"] == 100
+    collect(policy, robot, tmp_path / "b.h5", CollectConfig(steps=150, num_envs=4, float16=True, compression="gzip"), "quadruped/8")
+    info = validate(tmp_path / "b.h5")
+    assert info["dtype"] == "float16" and info["compression"] == "gzip" and not partial.exists()
+
+
+def test_validate_rejects_truncated_foreign_and_partial_files(tmp_path, robot, run):
+    path = collect(ExpertPolicy(run), robot, tmp_path / "ok.h5", CollectConfig(steps=10, num_envs=2), "quadruped/8")
+    (tmp_path / "cut.h5").write_bytes(path.read_bytes()[:2000])
+    with pytest.raises(GenbotError, match="not a readable HDF5"):
+        validate(tmp_path / "cut.h5")
+    with h5py.File(tmp_path / "foreign.h5", "w") as f:
+        f["x"] = np.zeros(3)
+    with pytest.raises(GenbotError, match="not a GenBot demonstration"):
+        validate(tmp_path / "foreign.h5")
+    shutil.copy(path, tmp_path / "half.h5")
+    with h5py.File(tmp_path / "half.h5", "r+") as f:
+        f.attrs["steps_written"] = 5
+    with pytest.raises(GenbotError, match="incomplete"):
+        validate(tmp_path / "half.h5")
+    with pytest.raises(GenbotError, match="not found"):
+        validate(tmp_path / "none.h5")
+
+
+def test_local_executor_trains_two_robots_then_skips_them(tmp_path):
+    ids = ["quadruped/0008", "hexapod/0008"]
+    rows = run_experts(ids, tmp_path, "cpu", "local", workers=2, iterations=2, overrides=TINY)
+    assert [r["status"] for r in rows] == ["trained", "trained"], rows
+    assert (tmp_path / "hexapod" / "0008" / "metrics.json").is_file()
+    rows = run_experts(ids, tmp_path, "cpu", "local", workers=2, iterations=2, overrides=TINY)
+    assert [r["status"] for r in rows] == ["skipped (done)"] * 2
+
+
+def test_a_failing_robot_does_not_stop_the_others(tmp_path):
+    (tmp_path / "quadruped" / "0000").mkdir(parents=True)
+    (tmp_path / "quadruped" / "0000" / "latest.pt").write_text("not a checkpoint")  # resume will fail
+    rows = run_experts(["quadruped/0000", "quadruped/0001"], tmp_path, "cpu", "local", workers=1, iterations=1, overrides=TINY)
+    assert rows[0]["status"].startswith("failed") and rows[1]["status"] == "trained"
+
+
+@pytest.mark.slow
+def test_ray_executor_on_a_local_two_cpu_instance(tmp_path):
+    pytest.importorskip("ray")
+    rows = run_experts(["quadruped/0008"], tmp_path, "cpu", "ray", iterations=1, overrides=TINY, num_cpus=2)
+    assert rows[0]["status"] == "trained", rows
+
+
+def test_play_writes_a_video(run, robot, tmp_path):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from genbot.experts.play import play
+
+    try:
+        out = play(ExpertPolicy(run), robot, tmp_path / "v.mp4", steps=20, width=160, height=120)
+    except Exception as e:  # no EGL/OSMesa on this machine
+        pytest.skip(f"offscreen rendering unavailable: {e}")
+    assert out.stat().st_size > 1000
