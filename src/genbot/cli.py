@@ -111,6 +111,16 @@ def cmd_split(args: argparse.Namespace) -> None:
         print(f"# {len(ids)} robots", file=sys.stderr)
 
 
+def _slug(source: str) -> str:
+    """`quadruped/8` -> `quadruped_0008`; a file path -> its stem."""
+    from genbot.generate.variants import parse_id
+
+    try:
+        return parse_id(source).id.replace("/", "_")
+    except GenbotError:
+        return Path(source).stem
+
+
 def _robot(source: str):
     from genbot.generate.importer import import_robot
 
@@ -155,9 +165,9 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
 
 
 def _policy(path: Path, device: str):
-    from genbot.experts.policy import ExpertPolicy
+    from genbot.policy.student import load_policy
 
-    return ExpertPolicy(path, device)
+    return load_policy(path, device)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> None:
@@ -188,7 +198,7 @@ def cmd_collect(args: argparse.Namespace) -> None:
     if not source:
         raise GenbotError(f"--robot: {args.expert} does not name its robot; pass --robot")
     robot = _robot(source)
-    out = args.out or Path("runs") / "demos" / f"{source.replace('/', '_')}.h5"
+    out = args.out or Path("runs") / "demos" / f"{_slug(source)}.h5"
     cfg = CollectConfig(steps=args.steps, num_envs=args.envs, float16=args.float16, compression=args.compression,
                         backend=args.backend, device=args.device)
     console = _console()
@@ -244,6 +254,45 @@ def cmd_play(args: argparse.Namespace) -> None:
     policy = _policy(args.policy, "cpu")
     out = play(policy, _robot(args.robot), args.video, steps=args.steps, curriculum=args.curriculum)
     print(f"video: {out}")
+
+
+def cmd_distill(args: argparse.Namespace) -> None:
+    import h5py
+
+    from genbot.distill.train import DistillConfig, distill
+    from genbot.generate.splits import select
+
+    files = sorted(args.data.glob("*.h5")) if args.data.is_dir() else []
+    if not files:
+        raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
+    if args.robots:
+        wanted = {r.id for r in select(args.robots)}
+        chosen = []
+        for path in files:
+            with h5py.File(path, "r") as f:
+                robot = str(f.attrs.get("robot", ""))
+            if _slug(robot).replace("_", "/", 1) in wanted:
+                chosen.append(path)
+        files = chosen
+        if not files:
+            raise GenbotError(f"--robots {args.robots}: none of the files in {args.data} belong to that selection")
+    cfg = DistillConfig(mode=args.mode, epochs=args.epochs, batch_size=args.batch_size, buffer_slices=args.buffer_slices,
+                        repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr)
+    console = _console()
+    console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
+    with _progress(console, "distill") as progress:
+        task = progress.add_task("updates", total=None, status="")
+        metrics = distill(files, args.out, cfg, device=args.device, resume=args.resume,
+                          on_step=lambda row: progress.update(task, completed=row["step"], status=f"epoch {row['epoch']} loss {row['loss']:.4f}"))
+    console.print(f"best validation loss {metrics['best_val_loss']:.5f}; checkpoints in {args.out}")
+
+
+def cmd_export(args: argparse.Namespace) -> None:
+    from genbot.policy.export import export_onnx
+    from genbot.policy.student import URMAPolicy
+
+    policy = URMAPolicy(args.policy)
+    print(f"onnx: {export_onnx(policy.model, args.onnx)}")
 
 
 def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
@@ -330,6 +379,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retries", type=int, default=2)
     _add_sim_args(p, None)
     p.set_defaults(func=cmd_experts)
+
+    p = sub.add_parser("distill", help="distill demonstrations into one URMA policy")
+    p.add_argument("--data", type=Path, required=True, help="folder of demonstration .h5 files")
+    p.add_argument("--robots", help="selection of robots to use (default: every file)")
+    p.add_argument("--out", type=Path, default=Path("runs/urma"))
+    p.add_argument("--mode", default="per-robot", choices=("per-robot", "mixed"))
+    p.add_argument("--epochs", type=int, default=80)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--buffer-slices", type=int, default=1024)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--weight-decay", type=float, default=0.0)
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--device", default="cpu")
+    p.set_defaults(func=cmd_distill)
+
+    p = sub.add_parser("export", help="export a URMA checkpoint to ONNX (any joint count)")
+    p.add_argument("policy", type=Path, help="URMA checkpoint or run folder")
+    p.add_argument("--onnx", type=Path, required=True)
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("play", help="render a policy rollout to MP4 (headless: MUJOCO_GL=egl)")
     p.add_argument("policy", type=Path)

@@ -1,0 +1,1 @@
+"""Behaviour-cloning distillation of expert demonstrations into URMA."""

@@ -1,0 +1,180 @@
+"""Behaviour-cloning distillation of many experts into one URMA (paper App. C).
+
+MSE between student and expert actions over real joints; AdamW (betas 0.9, 0.999) with a cosine
+learning rate from 3e-4 to 0 over all optimizer steps; gradient-norm clipping at 5 (the paper's
+text; the released code clipped by value). `per-robot` batches of 64 accumulate 8 mini-batches
+per optimizer step (the loss is averaged over the 8, unlike the released code's sum); `mixed`
+batches of 512 mix robots in one step, so both modes see the same samples per optimizer step.
+
+Output folder: `latest.pt` (every epoch, for resuming), `best.pt` (lowest mean per-robot
+validation loss), `metrics.json`, `tb/`. Multi-process (torchrun, DistributedDataParallel; gloo
+on CPU, nccl on GPUs): each rank takes every world-th slice; rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+from torch import nn
+
+from genbot.distill.data import Batch, SliceLoader, make_slices, open_robots
+from genbot.errors import GenbotError
+from genbot.io import atomic_write_bytes, atomic_write_json
+from genbot.policy.urma import URMA, URMAConfig
+
+
+@dataclass(frozen=True)
+class DistillConfig:
+    mode: str = "per-robot"
+    epochs: int = 80
+    batch_size: int = 64  # per-robot mini-batch; mixed batches are batch_size * accumulation
+    accumulation: int = 8
+    learning_rate: float = 3e-4
+    weight_decay: float = 0.0
+    betas: tuple[float, float] = (0.9, 0.999)
+    grad_clip: float = 5.0
+    slice_steps: int = 100
+    slice_envs: int = 128
+    buffer_slices: int = 1024
+    repeat: int = 3
+    val_steps: int = 100
+    seed: int = 0
+    model: URMAConfig = field(default_factory=URMAConfig)
+
+    def loader_batch(self) -> int:
+        return self.batch_size if self.mode == "per-robot" else self.batch_size * self.accumulation
+
+    def steps_per_update(self) -> int:
+        return self.accumulation if self.mode == "per-robot" else 1
+
+
+def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    if mask is None:
+        return ((pred - target) ** 2).mean()
+    m = mask.to(pred.dtype)
+    return (((pred - target) ** 2) * m).sum() / m.sum().clamp(min=1)
+
+
+def _distributed() -> tuple[int, int]:
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    if torch.distributed.is_initialized():
+        return torch.distributed.get_rank(), torch.distributed.get_world_size()
+    return 0, 1
+
+
+def _save(path: Path, state: dict) -> None:
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def evaluate_loss(model: nn.Module, loader: SliceLoader, device) -> dict[int, float]:
+    """Mean validation loss per robot index."""
+    sums: dict[int, list[float]] = {}
+    model.eval()
+    with torch.no_grad():
+        for batch in loader:
+            b = batch.to(device)
+            if b.robot is not None:
+                loss = masked_mse(model(b.d, b.joint_obs, b.general_obs), b.actions, None)
+                sums.setdefault(b.robot, []).append(float(loss))
+    model.train()
+    return {k: sum(v) / len(v) for k, v in sums.items()}
+
+
+def distill(
+    files: list[Path], out: Path, cfg: DistillConfig, device: str = "cpu", resume: bool = False,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    from torch.utils.tensorboard import SummaryWriter
+
+    rank, world = _distributed()
+    torch.manual_seed(cfg.seed)
+    out.mkdir(parents=True, exist_ok=True)
+    robots = open_robots(files)
+    train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)[rank::world]
+    val_slices = make_slices(robots, "val", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)
+    train = SliceLoader(robots, train_slices, cfg.mode, cfg.loader_batch(), cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
+    # Validation always per robot (so losses are per robot) and in a fixed order.
+    val = SliceLoader(robots, val_slices, "per-robot", 256, cfg.buffer_slices, 1, 0, shuffle=False)
+    model = URMA(cfg.model).to(device)
+    net: nn.Module = model
+    if world > 1:
+        net = nn.parallel.DistributedDataParallel(model, find_unused_parameters=True)  # log-std head is BC-unused
+    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.learning_rate, betas=cfg.betas, weight_decay=cfg.weight_decay)
+    batches_per_epoch = train.num_batches()
+    if world > 1:  # every rank runs the same number of backward passes (DDP synchronises each)
+        n = torch.tensor([batches_per_epoch])
+        torch.distributed.all_reduce(n, op=torch.distributed.ReduceOp.MIN)
+        batches_per_epoch = int(n)
+    updates_per_epoch = max(1, batches_per_epoch // cfg.steps_per_update())
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=cfg.epochs * updates_per_epoch)
+    start_epoch, best = 0, float("inf")
+    latest = out / "latest.pt"
+    if latest.exists() and not resume:
+        raise GenbotError(f"{out}: holds a distillation run already; pass --resume to continue it or choose another --out")
+    if resume and latest.exists():
+        state = torch.load(latest, map_location=device, weights_only=False)
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        start_epoch, best = state["epoch"] + 1, state["best_val"]
+    writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch) if rank == 0 else None
+    meta = {"robots": [r.robot for r in robots], "config": asdict(cfg), "model_config": cfg.model.to_dict()}
+    history = []
+    step = start_epoch * updates_per_epoch
+    for epoch in range(start_epoch, cfg.epochs):
+        t0, losses, pending = time.perf_counter(), [], 0
+        optimizer.zero_grad(set_to_none=True)
+        samples = 0
+        for i, batch in enumerate(train):
+            if i >= batches_per_epoch:
+                break
+            b = batch.to(device)
+            loss = masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
+            (loss / cfg.steps_per_update()).backward()
+            losses.append(float(loss.detach()))
+            samples += len(b.actions)
+            pending += 1
+            if pending == cfg.steps_per_update():
+                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                optimizer.step()
+                optimizer.zero_grad(set_to_none=True)
+                if step < cfg.epochs * updates_per_epoch:
+                    scheduler.step()
+                step, pending = step + 1, 0
+                if on_step is not None:
+                    on_step({"epoch": epoch, "step": step, "loss": losses[-1]})
+        train_seconds = time.perf_counter() - t0
+        per_robot = evaluate_loss(model, val, device)
+        val_loss = sum(per_robot.values()) / max(1, len(per_robot))
+        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss,
+               "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0]}
+        history.append(row)
+        if rank == 0:
+            for k in ("train_loss", "val_loss", "samples_per_second", "lr"):
+                writer.add_scalar(f"distill/{k}", row[k], epoch)
+            for k, v in per_robot.items():
+                writer.add_scalar(f"val_robot/{robots[k].robot}", v, epoch)
+            if val_loss < best:
+                best = val_loss
+                _save(out / "best.pt", {"model": model.state_dict(), "epoch": epoch, "val_loss": val_loss, **meta})
+            _save(latest, {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                           "epoch": epoch, "best_val": best, **meta})
+            with open(out / "progress.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
+    train.close()
+    val.close()
+    metrics = {"epochs": cfg.epochs, "best_val_loss": best, "history": history, "robots": [r.robot for r in robots], "mode": cfg.mode}
+    if rank == 0:
+        writer.close()
+        atomic_write_json(out / "metrics.json", metrics)
+    return metrics

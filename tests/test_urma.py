@@ -1,0 +1,149 @@
+"""URMA: exact size, masking, distillation on real collected data, ONNX, DDP."""
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from genbot.data.demos import CollectConfig, collect
+from genbot.distill.data import SliceLoader, make_slices, open_robots
+from genbot.distill.train import DistillConfig, distill, evaluate_loss
+from genbot.errors import GenbotError
+from genbot.experts.config import expert_config
+from genbot.experts.policy import ExpertPolicy
+from genbot.experts.train import train_expert
+from genbot.generate.importer import import_robot
+from genbot.policy import URMA, URMAConfig, pad_batch, parameter_count
+
+SMALL = URMAConfig(mask_dim=16, joint_latent_dim=4, general_latent_dim=16, core_dims=(64, 32, 32), action_description_dim=32, decoder_dim=32)
+
+
+def test_default_size_is_the_papers():
+    assert parameter_count(URMA()) == 2_107_365
+    assert parameter_count(URMA(SMALL)) < 50_000
+
+
+def test_padded_batch_equals_each_robot_alone():
+    torch.manual_seed(0)
+    model = URMA()
+    items = [(torch.randn(j, 18), torch.randn(b, j, 3), torch.randn(b, 20)) for j, b in ((8, 3), (19, 2), (30, 4))]
+    d, o, g, mask = pad_batch(items)
+    padded = model(d, o, g, mask)
+    row = 0
+    for dj, oj, gj in items:
+        b, j = oj.shape[:2]
+        torch.testing.assert_close(padded[row : row + b, :j], model(dj, oj, gj), atol=1e-5, rtol=0)
+        assert (padded[row : row + b, j:] == 0).all()
+        row += b
+    # Garbage in the padded joints changes nothing.
+    o2 = o.clone()
+    o2[~mask] = 1e3
+    torch.testing.assert_close(model(d, o2, g, mask), padded)
+
+
+def test_latents_are_exposed():
+    model = URMA()
+    d, o, g = torch.randn(12, 18), torch.randn(5, 12, 3), torch.randn(5, 20)
+    z, states = model.encode(d, o, g)
+    assert z.shape == (5, 256) and states.shape == (5, 12, 24)
+    assert model.description_latents(d).shape == (12, 3 * 128)
+    assert model.action_log_std(d).shape == (12,)
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    """Real demonstrations of two briefly trained experts with different joint counts."""
+    root = tmp_path_factory.mktemp("demos")
+    files = []
+    for rid in ("quadruped/8", "hexapod/8"):
+        robot = import_robot(rid)
+        run = root / rid.replace("/", "_")
+        train_expert(robot, run, expert_config("cpu", num_envs=16, num_steps_per_env=8, hidden_dims=(32,), save_interval=1), iterations=1)
+        files.append(collect(ExpertPolicy(run), robot, root / f"{rid.replace('/', '_')}.h5", CollectConfig(steps=60, num_envs=16), rid))
+    return files
+
+
+@pytest.mark.parametrize("mode", ["per-robot", "mixed"])
+def test_distillation_lowers_validation_loss(demos, tmp_path, mode):
+    cfg = DistillConfig(mode=mode, epochs=4, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4,
+                        repeat=1, val_steps=10, learning_rate=1e-3, model=SMALL)
+    robots = open_robots(demos)
+    val = SliceLoader(robots, make_slices(robots, "val", 10, 8, 10), "per-robot", 64, 4, 1, shuffle=False)
+    torch.manual_seed(cfg.seed)
+    before = evaluate_loss(URMA(SMALL), val, "cpu")
+    metrics = distill(demos, tmp_path / mode, cfg)
+    assert metrics["best_val_loss"] < 0.7 * (sum(before.values()) / len(before))
+    assert (tmp_path / mode / "best.pt").is_file() and (tmp_path / mode / "latest.pt").is_file()
+    assert set(metrics["robots"]) == {"quadruped/8", "hexapod/8"}
+
+
+def test_distillation_resumes(demos, tmp_path):
+    cfg = DistillConfig(epochs=2, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1, val_steps=10, model=SMALL)
+    distill(demos, tmp_path, cfg)
+    with pytest.raises(GenbotError, match="--resume"):
+        distill(demos, tmp_path, cfg)
+    metrics = distill(demos, tmp_path, DistillConfig(**{**cfg.__dict__, "epochs": 3}), resume=True)
+    assert [h["epoch"] for h in metrics["history"]] == [2]
+
+
+def test_loader_ram_is_bounded_by_the_buffer(demos):
+    robots = open_robots(demos)
+    loader = SliceLoader(robots, make_slices(robots, "train", 10, 8, 10), "per-robot", 16, 2, 2, seed=0)
+    batches = list(loader)
+    assert {b.robot for b in batches} == {0, 1}
+    assert sum(len(b.actions) for b in batches) == 2 * sum(50 * 16 for _ in robots)  # every sample twice
+    assert all(b.d.shape == (robots[b.robot].num_joints, 18) for b in batches)
+
+
+def test_onnx_round_trip_on_several_joint_counts(tmp_path):
+    from genbot.policy.export import OnnxPolicyRunner, export_onnx
+
+    torch.manual_seed(0)
+    model = URMA().eval()
+    path = export_onnx(model, tmp_path / "urma.onnx")
+    runner = OnnxPolicyRunner(path)
+    assert "observation_layout" in runner.metadata
+    for j in (8, 19, 30):
+        d, o, g = torch.randn(3, j, 18), torch.randn(3, j, 3), torch.randn(3, 20)
+        with torch.no_grad():
+            expected = model(d, o, g).numpy()
+        np.testing.assert_allclose(runner(d.numpy(), o.numpy(), g.numpy()), expected, atol=1e-5)
+
+
+def test_corrupt_or_mismatched_dataset(demos, tmp_path):
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(demos[0].read_bytes()[:4096])
+    with pytest.raises(GenbotError, match="not a readable HDF5"):
+        open_robots([cut])
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(demos[0].read_bytes())
+    with h5py.File(bad, "r+") as f:
+        del f["joint_descriptors"]
+        f["joint_descriptors"] = np.zeros((5, 18), dtype=np.float32)
+    with pytest.raises(GenbotError, match="joint_descriptors"):
+        open_robots([bad])
+
+
+def test_urma_student_runs_in_the_evaluation_protocol(demos, tmp_path):
+    from genbot.experts.evaluate import evaluate
+    from genbot.policy.student import load_policy
+
+    cfg = DistillConfig(epochs=1, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1, val_steps=10, model=SMALL)
+    distill(demos, tmp_path, cfg)
+    policy = load_policy(tmp_path)
+    for rid in ("humanoid/12", "hexapod/8"):  # any robot, including one it never saw
+        result = evaluate(policy, import_robot(rid), rid, num_envs=4)
+        assert np.isfinite(result.mean_return)
+
+
+@pytest.mark.slow
+def test_ddp_on_two_cpu_processes(demos, tmp_path):
+    data = demos[0].parent
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533", "-m", "genbot.cli",
+           "distill", "--data", str(data), "--out", str(tmp_path / "ddp"), "--epochs", "1", "--batch-size", "16", "--buffer-slices", "4", "--repeat", "1"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "ddp" / "best.pt").is_file()
