@@ -295,6 +295,103 @@ def cmd_export(args: argparse.Namespace) -> None:
     print(f"onnx: {export_onnx(policy.model, args.onnx)}")
 
 
+def cmd_study(args: argparse.Namespace) -> None:
+    from genbot.study.plan import load_plan
+    from genbot.study.runner import run_study
+
+    plan = load_plan(args.plan)
+    console = _console()
+    summary = run_study(plan, args.out, executor=args.executor, workers=args.workers, log=console.print)
+    for point in summary["points"]:
+        console.print(f"  {point['curve']:3s} x={point['x']:<6g} return {point['mean_return']:.2f} +- {point['std_return']:.2f}")
+    console.print(f"figure {args.out / 'scaling.png'}, report {args.out / 'report.md'}, points {args.out / 'points.csv'}")
+
+
+def cmd_transfer(args: argparse.Namespace) -> None:
+    from genbot.deploy.transfer import GO2_KNEE_PRESET, transfer
+    from genbot.generate.importer import import_robot, parse_assignments
+
+    policy = _policy(args.policy, "cpu")
+    robot = import_robot(args.robot, feet=args.feet.split(",") if args.feet else None)
+    configs = [parse_assignments(args.limit_joint, "--limit-joint")] if args.limit_joint else [{}]
+    if args.preset == "go2-knees":
+        configs = [{}] + list(GO2_KNEE_PRESET)
+    rows = []
+    for limits in configs:
+        r = transfer(policy, robot, args.robot, max_speed=args.max_speed, limits=limits, num_envs=args.envs)
+        rows.append({"limits": limits, **r.summary()})
+        label = ", ".join(f"{k}={v:g}" for k, v in limits.items()) or "unrestricted"
+        print(f"{label:32s} return {r.mean_return:6.2f}  length {r.mean_length:6.0f}  fell {r.fall_fraction:4.0%}  xy error {r.xy_tracking_error:.3f}")
+    if args.json:
+        from genbot.io import atomic_write_json
+
+        atomic_write_json(args.json, {"policy": str(args.policy), "robot": args.robot, "max_speed": args.max_speed, "results": rows})
+
+
+def cmd_latents(args: argparse.Namespace) -> None:
+    from genbot.analysis.latents import METHODS, analyse
+    from genbot.generate.splits import select
+    from genbot.generate.variants import parse_id
+    from genbot.policy.student import URMAPolicy
+
+    policy = URMAPolicy(args.policy)
+    refs = select(args.robots)
+    ids = [r.id for r in refs]
+    robots = [_robot(i) for i in ids]
+    variants = [parse_id(i) for i in ids]
+    methods = tuple(args.methods.split(",")) if args.methods else METHODS
+    paths = analyse(policy.model, robots, ids, [v.robot_class for v in variants], [v.knees for v in variants], args.out, methods)
+    print("\n".join(str(p) for p in paths))
+
+
+def cmd_deploy_sim(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from genbot.deploy.loop import ControlLoop, SimulatedRobot
+    from genbot.policy.export import OnnxPolicyRunner
+
+    robot = _robot(args.robot)
+    sim = SimulatedRobot(robot)
+    loop = ControlLoop(sim, OnnxPolicyRunner(args.onnx), robot, max_speed=args.max_speed)
+    command = np.array([args.vx, 0.0, 0.0])
+    report = loop.run(args.seconds, lambda t: command, realtime=not args.fast)
+    print(json.dumps({**report.summary(), "final_trunk_height": sim.trunk_height}))
+
+
+def cmd_pipeline(args: argparse.Namespace) -> None:
+    from genbot.study.plan import load_plan
+    from genbot.study.runner import run_study
+
+    out = args.out
+    console = _console()
+    plan = load_plan(args.plan)
+    console.print(f"[bold]GenBot pipeline[/]: plan {plan.name} -> {out}")
+    summary = run_study(plan, out / "study", log=console.print)
+    best = out / "study" / "students" / f"all_{max(plan.fractions):g}" / "best.pt"
+    from genbot.policy.export import export_onnx
+    from genbot.policy.student import URMAPolicy
+
+    policy = URMAPolicy(best)
+    onnx_path = export_onnx(policy.model, out / "urma.onnx")
+    from genbot.analysis.latents import analyse
+    from genbot.generate.variants import parse_id
+
+    ids = sorted({e["robot"] for e in summary["evaluations"]} | set(policy.state["robots"]))
+    variants = [parse_id(i) for i in ids]
+    figures = analyse(policy.model, [_robot(i) for i in ids], ids, [v.robot_class for v in variants], [v.knees for v in variants], out / "latents", ("pca", "tsne"))
+    from genbot.deploy.loop import ControlLoop, SimulatedRobot
+    from genbot.policy.export import OnnxPolicyRunner
+
+    robot = _robot("quadruped/8")
+    loop = ControlLoop(SimulatedRobot(robot), OnnxPolicyRunner(onnx_path), robot, max_speed=0.8)
+    import numpy as np
+
+    report = loop.run(2.0, lambda t: np.array([0.5, 0.0, 0.0]))
+    console.print(f"deployment loop (simulated quadruped/8, 2 s at 50 Hz): {json.dumps(report.summary())}")
+    console.print(f"[bold]done[/]. scaling figure: {out / 'study' / 'scaling.png'}; report: {out / 'study' / 'report.md'}; "
+                  f"points: {out / 'study' / 'points.csv'}; ONNX policy: {onnx_path}; latents: {figures[0].parent}")
+
+
 def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
     p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
     p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
@@ -399,6 +496,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("policy", type=Path, help="URMA checkpoint or run folder")
     p.add_argument("--onnx", type=Path, required=True)
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("study", help="run a scaling-study plan end to end (resumable)")
+    p.add_argument("plan", help="paper, tiny, or a plan JSON file")
+    p.add_argument("--out", type=Path, default=Path("runs/study"))
+    p.add_argument("--executor", default="local", choices=("local", "ray"))
+    p.add_argument("--workers", type=int, default=1)
+    p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")
+    p.add_argument("policy", type=Path)
+    p.add_argument("--robot", required=True, help="URDF, MJCF or CLASS/INDEX")
+    p.add_argument("--feet", help="comma-separated foot links")
+    p.add_argument("--max-speed", type=float, help="cap on every velocity command component (paper: Go2 0.8, H1 0.5)")
+    p.add_argument("--limit-joint", help="NAME=FRACTION,...: restrict joints to a fraction of their range")
+    p.add_argument("--preset", choices=("go2-knees",), help="the paper's 12 Go2 knee configurations")
+    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--json", type=Path)
+    p.set_defaults(func=cmd_transfer)
+
+    p = sub.add_parser("latents", help="t-SNE/PCA/UMAP of a URMA's action and joint-description latents")
+    p.add_argument("policy", type=Path)
+    p.add_argument("--robots", default="all", help="selection (default: all 1,012 robots)")
+    p.add_argument("--out", type=Path, default=Path("runs/latents"))
+    p.add_argument("--methods", help="comma-separated subset of tsne,pca,umap")
+    p.set_defaults(func=cmd_latents)
+
+    p = sub.add_parser("deploy-sim", help="the 50 Hz ONNX control loop against a simulated robot")
+    p.add_argument("onnx", type=Path)
+    p.add_argument("robot")
+    p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--vx", type=float, default=0.5)
+    p.add_argument("--max-speed", type=float)
+    p.add_argument("--fast", action="store_true", help="do not wait for real time")
+    p.set_defaults(func=cmd_deploy_sim)
+
+    p = sub.add_parser("pipeline", help="the main job: the tiny study end to end, ONNX export, latents, deployment")
+    p.add_argument("--plan", default="tiny")
+    p.add_argument("--out", type=Path, default=Path("runs/pipeline"))
+    p.set_defaults(func=cmd_pipeline)
 
     p = sub.add_parser("play", help="render a policy rollout to MP4 (headless: MUJOCO_GL=egl)")
     p.add_argument("policy", type=Path)

@@ -89,14 +89,18 @@ def val_steps_for(steps: int, val_steps: int) -> int:
     return min(val_steps, max(1, steps // 6))
 
 
-def make_slices(robots: list[RobotData], split: str, slice_steps: int, slice_envs: int, val_steps: int) -> list[Slice]:
+def make_slices(
+    robots: list[RobotData], split: str, slice_steps: int, slice_envs: int, val_steps: int, env_fraction: float = 1.0
+) -> list[Slice]:
+    """Slices tiling each robot's split; `env_fraction` keeps only the first share of its envs."""
     out = []
     for i, r in enumerate(robots):
         v = val_steps_for(r.steps, val_steps)
         lo, hi = (0, r.steps - v) if split == "train" else (r.steps - v, r.steps)
+        envs = max(1, round(env_fraction * r.num_envs))
         for s in range(lo, hi, slice_steps):
-            for e in range(0, r.num_envs, slice_envs):
-                out.append(Slice(i, s, min(slice_steps, hi - s), e, min(slice_envs, r.num_envs - e)))
+            for e in range(0, envs, slice_envs):
+                out.append(Slice(i, s, min(slice_steps, hi - s), e, min(slice_envs, envs - e)))
     return out
 
 

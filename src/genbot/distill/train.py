@@ -45,6 +45,7 @@ class DistillConfig:
     buffer_slices: int = 1024
     repeat: int = 3
     val_steps: int = 100
+    env_fraction: float = 1.0  # use only this share of each robot's trajectories (pure data scaling, C8)
     seed: int = 0
     model: URMAConfig = field(default_factory=URMAConfig)
 
@@ -100,7 +101,7 @@ def distill(
     torch.manual_seed(cfg.seed)
     out.mkdir(parents=True, exist_ok=True)
     robots = open_robots(files)
-    train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)[rank::world]
+    train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps, cfg.env_fraction)[rank::world]
     val_slices = make_slices(robots, "val", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)
     train = SliceLoader(robots, train_slices, cfg.mode, cfg.loader_batch(), cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
     # Validation always per robot (so losses are per robot) and in a fixed order.

@@ -15,6 +15,7 @@ from tensordict import TensorDict
 
 from genbot.envs import rewards
 from genbot.envs.config import EnvConfig
+from genbot.envs.limits import apply_joint_limits
 from genbot.envs.randomization import DomainRandomization
 from genbot.envs.scene import Scene, build_scene
 from genbot.generate.robot import RobotModel
@@ -60,7 +61,8 @@ class LocomotionEnv(VecEnv):
         self.num_actions = j
         self.max_episode_length = cfg.episode_length
         self.action_scale = robot.description.action_scale
-        self.kp, self.kd = robot.description.kp, robot.description.kd
+        self._kp = torch.full((self.scene.num_joints,), robot.description.kp, device=self.device)
+        self._kd = torch.full((self.scene.num_joints,), robot.description.kd, device=self.device)
         self.coefficients = rewards.coefficients(cfg.reward_preset, self.robot_class, cfg.reward_overrides)
         self.dt = cfg.control_dt
         zeros = lambda *s, **k: torch.zeros(*s, device=self.device, **k)  # noqa: E731
@@ -185,13 +187,12 @@ class LocomotionEnv(VecEnv):
         self.actions[:] = actions.to(self.device).clamp(-cfg.action_clip, cfg.action_clip)
         delay = dr.delayed & (self._rand(self.num_envs) < 0.5)  # delayed envs lag 0 or 1 step at random
         applied = torch.where(delay[:, None], self.last_actions, self.actions)
-        target = scene.nominal + self.action_scale * applied
-        restricted = scene.restricted
-        target = torch.where(restricted, torch.maximum(torch.minimum(target, scene.soft_upper), scene.soft_lower), target)
-        q = self._state["q"]
-        outside = restricted & ((q < scene.soft_lower) | (q > scene.soft_upper))
-        kp = torch.where(outside, cfg.high_gain_kp, self.kp) * dr.p_factor * dr.motor_strength
-        kd = torch.where(outside, cfg.high_gain_kd, self.kd) * dr.d_factor * dr.motor_strength
+        target, kp, kd = apply_joint_limits(
+            self._state["q"], scene.nominal + self.action_scale * applied, scene.soft_lower, scene.soft_upper,
+            scene.restricted, self._kp, self._kd, cfg.high_gain_kp, cfg.high_gain_kd,
+        )
+        kp = kp * dr.p_factor * dr.motor_strength
+        kd = kd * dr.d_factor * dr.motor_strength
         sim = self.sim
         dtype = sim.qpos.dtype
         gain, bias = sim.param("actuator_gainprm"), sim.param("actuator_biasprm")

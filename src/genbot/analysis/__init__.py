@@ -1,0 +1,1 @@
+"""Inspection of what URMA learned: embodiment and joint-description latents."""

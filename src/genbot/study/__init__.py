@@ -1,0 +1,1 @@
+"""The embodiment scaling study: plans, the resumable runner, fits, figures and the report."""

@@ -1,0 +1,101 @@
+"""Scaling-study plans as data: which students to train on which robots, tested where (Sec. 4.1).
+
+Curves: C1-C3 in-class (fractions of one class's training pool, tested on that class); C4
+cross-class (fractions of the whole pool, tested on all classes); C5-C7 the C1-C3 students
+tested on all classes; C8 pure data scaling (the smallest all-class subset, growing fractions of
+each robot's trajectories). OOD joint limits (App. D): the largest in-class students on the test
+robots' restricted knees rescaled to 0.1 and 0.001 beside 0.6 and 0.2.
+
+`paper` is the full study; `tiny` runs every stage on a few robots per class in minutes on 2
+cores; a user plan is a JSON file with the same fields (unknown keys are an error).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from genbot.errors import GenbotError
+from genbot.generate import splits
+from genbot.generate.tables import CLASSES
+
+
+@dataclass(frozen=True)
+class Plan:
+    name: str
+    fractions: tuple[float, ...] = splits.FRACTIONS
+    data_fractions: tuple[float, ...] = (0.05, 0.2, 0.4, 0.6, 0.8, 1.0)
+    pool_size: int | None = None  # per class; None = the whole training pool
+    test_robots: dict[str, list[int]] | None = None  # None = Table 8
+    expert_preset: str = "paper"
+    expert_iterations: int | None = None
+    expert_envs: int | None = None
+    collect_steps: int = 600
+    collect_envs: int = 4096
+    distill_epochs: int = 80
+    distill_buffer_slices: int = 1024
+    distill_repeat: int = 3
+    small_model: bool = False  # a narrow URMA (for CPU-sized plans)
+    eval_envs: int = 2048
+    ood_scales: tuple[float, ...] = (0.6, 0.2, 0.1, 0.001)
+    seed: int = 0
+    curves: tuple[str, ...] = ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8", "OOD")
+
+    def pool(self, robot_class: str) -> list[int]:
+        """The class's training pool, or its first `pool_size` robots in the seeded order."""
+        if self.pool_size is None:
+            return splits.training_pool(robot_class)
+        full = len(splits.training_pool(robot_class))
+        return splits.fraction_subset(robot_class, min(1.0, self.pool_size / full), self.seed)[: self.pool_size]
+
+    def subset(self, robot_class: str, fraction: float) -> list[str]:
+        if self.pool_size is None:
+            indices = splits.fraction_subset(robot_class, fraction, self.seed)
+        else:
+            pool = self.pool(robot_class)
+            indices = pool[: max(1, round(fraction * len(pool)))]
+        return [f"{robot_class}/{i:04d}" for i in sorted(indices)]
+
+    def tests(self, robot_class: str) -> list[str]:
+        indices = self.test_robots[robot_class] if self.test_robots else splits.test_set(robot_class)
+        return [f"{robot_class}/{i:04d}" for i in indices]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+PLANS: dict[str, Plan] = {
+    "paper": Plan(name="paper"),
+    "tiny": Plan(
+        name="tiny", fractions=(0.5, 1.0), data_fractions=(0.25, 1.0), pool_size=2,
+        test_robots={"quadruped": [8, 20], "hexapod": [8, 20], "humanoid": [12, 31]},
+        expert_preset="cpu", expert_iterations=12, expert_envs=64, collect_steps=100, collect_envs=32,
+        distill_epochs=2, distill_buffer_slices=16, distill_repeat=1, small_model=True, eval_envs=16,
+        ood_scales=(0.6, 0.1, 0.001),
+    ),
+}
+
+
+def load_plan(source: str) -> Plan:
+    if source in PLANS:
+        return PLANS[source]
+    path = Path(source)
+    if not path.is_file():
+        raise GenbotError(f"plan {source}: neither a built-in plan ({', '.join(PLANS)}) nor a file")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise GenbotError(f"plan {path}: not valid JSON ({e})") from None
+    known = {f.name for f in fields(Plan)}
+    unknown = set(data) - known
+    if unknown:
+        raise GenbotError(f"plan {path}: unknown field(s) {', '.join(sorted(unknown))}")
+    data.setdefault("name", path.stem)
+    for key in ("fractions", "data_fractions", "ood_scales", "curves"):
+        if key in data:
+            data[key] = tuple(data[key])
+    if "test_robots" in data and set(data["test_robots"]) - set(CLASSES):
+        raise GenbotError(f"plan {path}: test_robots keys must be {', '.join(CLASSES)}")
+    return Plan(**data)
