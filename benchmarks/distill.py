@@ -32,6 +32,7 @@ def write_files(folder: Path, copies: int) -> list[Path]:
     from genbot.generate.importer import import_robot
 
     rng = np.random.default_rng(0)
+    folder.mkdir(parents=True, exist_ok=True)
     files = []
     for c in range(copies):
         for rid in ROBOTS:

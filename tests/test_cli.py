@@ -39,6 +39,12 @@ def test_generate_stats_describe_split(tmp_path):
         (("generate", "newdir", "--classes", "dogs"), "--classes"),
         (("stats", "missing"), "not found"),
         (("split", "all:bogus"), "robot selection"),
+        (("study", "nosuchplan"), "plan nosuchplan"),
+        (("evaluate", "missing.pt", "quadruped/8"), "policy missing.pt"),
+        (("validate-data", "missing.h5"), "not found"),
+        (("transfer", "missing.pt", "--robot", "quadruped/8"), "policy missing.pt"),
+        (("distill", "--data", "afile"), "--data afile"),
+        (("train-expert", "quadruped/8", "--preset", "gpu"), "--preset gpu"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):

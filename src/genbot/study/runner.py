@@ -44,9 +44,10 @@ def students(plan: Plan) -> dict[str, Student]:
             out[f"{c}@{f:g}"] = Student(f"{c}@{f:g}", tuple(plan.subset(c, f)))
     for f in plan.fractions:
         out[f"all@{f:g}"] = Student(f"all@{f:g}", tuple(r for c in CLASSES for r in plan.subset(c, f)))
-    smallest = out[f"all@{min(plan.fractions):g}"].robots
+    smallest = out[f"all@{min(plan.fractions):g}"]
     for df in plan.data_fractions:
-        out[f"data@{df:g}"] = Student(f"data@{df:g}", smallest, df)
+        # All the data of the smallest subset is exactly the smallest all-class student.
+        out[f"data@{df:g}"] = smallest if df == 1.0 else Student(f"data@{df:g}", smallest.robots, df)
     return out
 
 
@@ -112,10 +113,11 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
         files[rid] = collect(ExpertPolicy(run_folder(out / "experts", rid)), import_robot(rid), path,
                              CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed), rid)
 
-    log(f"stage 3/4: {len(pool)} students")
+    unique = {s.name: s for s in pool.values()}
+    log(f"stage 3/4: {len(unique)} students")
     model = URMAConfig(mask_dim=32, joint_latent_dim=4, general_latent_dim=32, core_dims=(128, 64, 64),
                        action_description_dim=64, decoder_dim=64) if plan.small_model else URMAConfig()
-    for name, student in pool.items():
+    for name, student in unique.items():
         folder = out / "students" / name.replace("@", "_")
         if (folder / "metrics.json").is_file():
             continue
@@ -136,8 +138,9 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
                 robot = restrict_joints(robot, {k: job.knee_scale for k in _restricted_knees(job.robot)})
             policy = URMAPolicy(out / "students" / job.student.name.replace("@", "_") / "best.pt")
             r = evaluate(policy, robot, job.robot, num_envs=plan.eval_envs, seed=plan.seed + 1)
-            atomic_write_json(path, {"curve": job.curve, "student": job.student.name, "robot": job.robot,
-                                     "knee_scale": job.knee_scale, "num_train_robots": len(job.student.robots),
-                                     "data_fraction": job.student.data_fraction, **r.summary()})
-        results.append(read_json(path))
+            atomic_write_json(path, {"student": job.student.name, "robot": job.robot, "knee_scale": job.knee_scale,
+                                     **r.summary()})
+        # One evaluation can serve several curves (C1 and C5 share in-class robots): label it here.
+        results.append({**read_json(path), "curve": job.curve, "num_train_robots": len(job.student.robots),
+                        "data_fraction": job.student.data_fraction})
     return write_outputs(results, plan, out)
