@@ -13,7 +13,6 @@ on CPU, nccl on GPUs): each rank takes every world-th slice; rank 0 writes.
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import time
@@ -26,7 +25,7 @@ from torch import nn
 
 from genbot.distill.data import Batch, SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
-from genbot.io import atomic_write_bytes, atomic_write_json
+from genbot.io import atomic_torch_save, atomic_write_json
 from genbot.policy.urma import URMA, URMAConfig
 
 
@@ -69,12 +68,6 @@ def _distributed() -> tuple[int, int]:
     if torch.distributed.is_initialized():
         return torch.distributed.get_rank(), torch.distributed.get_world_size()
     return 0, 1
-
-
-def _save(path: Path, state: dict) -> None:
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    atomic_write_bytes(path, buffer.getvalue())
 
 
 def evaluate_loss(model: nn.Module, loader: SliceLoader, device) -> dict[int, float]:
@@ -167,8 +160,8 @@ def distill(
                 writer.add_scalar(f"val_robot/{robots[k].robot}", v, epoch)
             if val_loss < best:
                 best = val_loss
-                _save(out / "best.pt", {"model": model.state_dict(), "epoch": epoch, "val_loss": val_loss, **meta})
-            _save(latest, {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                atomic_torch_save(out / "best.pt", {"model": model.state_dict(), "epoch": epoch, "val_loss": val_loss, **meta})
+            atomic_torch_save(latest, {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                            "epoch": epoch, "best_val": best, **meta})
             with open(out / "progress.jsonl", "a") as f:
                 f.write(json.dumps(row) + "\n")

@@ -8,6 +8,7 @@ connects to an existing cluster (`ray.init(address=...)`); without it Ray starts
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -67,7 +68,8 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
 
 def run_local(jobs: list[ExpertJob], workers: int, on_done: Callable[[dict], None]) -> list[dict[str, Any]]:
     rows = []
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+    # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = [pool.submit(run_job, job) for job in jobs]
         for future in as_completed(futures):
             rows.append(future.result())

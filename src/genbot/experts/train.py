@@ -11,7 +11,6 @@ Run folder: `config.json`, `checkpoints/model_<it>.pt`, `latest.pt`, `tb/` (Tens
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from dataclasses import asdict
@@ -24,7 +23,7 @@ from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
-from genbot.io import atomic_write_bytes, atomic_write_json, read_json
+from genbot.io import atomic_torch_save, atomic_write_json, read_json
 
 LATEST = "latest.pt"
 
@@ -38,9 +37,7 @@ def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
 def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
     state = runner.alg.save()
     state.update(iter=iteration, curriculum=env.curriculum.cpu(), infos=extra)
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    atomic_write_bytes(path, buffer.getvalue())
+    atomic_torch_save(path, state)
 
 
 def load_checkpoint(path: Path, map_location: str = "cpu") -> dict[str, Any]:

@@ -8,6 +8,7 @@ fingerprint), so an interrupted generation resumes where it stopped.
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
@@ -145,7 +146,9 @@ def generate(
     jobs = max(1, jobs or os.cpu_count() or 1)
     args = [(str(out), v.robot_class, v.index) for v in variants]
     rows: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(jobs) if jobs > 1 else nullcontext() as pool:
+    # spawn, not fork: forking a process with live threads (torch, Ray) can deadlock the child.
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp_context=spawn) if jobs > 1 else nullcontext() as pool:
         for row in pool.map(_generate_one, args, chunksize=8) if pool else map(_generate_one, args):
             rows.append(row)
             if on_progress is not None:
