@@ -2,12 +2,10 @@
 
 import json
 import math
-import os
 from dataclasses import replace
 
 import numpy as np
 import pytest
-import torch
 
 from genbot.study.plan import PLANS, load_plan
 from genbot.study.report import bootstrap_fit, fit_power_law

@@ -20,7 +20,6 @@ from typing import Callable
 
 import h5py
 import numpy as np
-import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError

@@ -23,7 +23,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
-from genbot.distill.data import Batch, SliceLoader, make_slices, open_robots
+from genbot.distill.data import SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json
 from genbot.policy.urma import URMA, URMAConfig

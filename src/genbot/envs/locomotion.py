@@ -106,7 +106,7 @@ class LocomotionEnv(VecEnv):
     def _reset(self, ids: torch.Tensor) -> None:
         if len(ids) == 0:
             return
-        cfg, r, scene, n = self.cfg, self.cfg.randomization, self.scene, len(ids)
+        r, scene, n = self.cfg.randomization, self.scene, len(ids)
         c = self.curriculum[ids]
         roll = self._u(n) * math.pi * r.start_orientation[1] * c
         pitch = self._u(n) * math.pi * r.start_orientation[1] * c
