@@ -46,6 +46,12 @@ def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) 
     )
 
 
+def xy_tracking_error(commands: torch.Tensor, lin_vel: torch.Tensor, cap: float | None = None) -> torch.Tensor:
+    """Per-env mean over x and y of |command - trunk velocity| (m/s), optionally capped."""
+    error = (commands[:, :2] - lin_vel[:, :2]).abs()
+    return (error if cap is None else error.clamp(max=cap)).mean(1)
+
+
 class LocomotionEnv(VecEnv):
     def __init__(self, robot: RobotModel, cfg: EnvConfig = EnvConfig()) -> None:
         self.cfg = cfg
@@ -228,8 +234,7 @@ class LocomotionEnv(VecEnv):
         reward, terms = self._reward(step_state)
         reward = torch.where(bad, torch.zeros_like(reward), reward)
         self.episode_return += reward
-        tracking = (self.commands[:, :2] - s["lin_vel"][:, :2]).abs().clamp(max=2.0).mean(1)
-        self.tracking_error_sum += tracking
+        self.tracking_error_sum += xy_tracking_error(self.commands, s["lin_vel"], cap=2.0)
 
         terminated = s["nonfoot_contact"] | bad
         if self.robot_class == "humanoid":
@@ -327,6 +332,11 @@ class LocomotionEnv(VecEnv):
             1,
         )
         return TensorDict({"actor": actor, "critic": critic}, batch_size=[n], device=self.device)
+
+    @property
+    def trunk_linear_velocity(self) -> torch.Tensor:
+        """Trunk linear velocity in the trunk frame at the current state, [N, 3]."""
+        return self._state["lin_vel"]
 
     def get_observations(self) -> TensorDict:
         return self._obs

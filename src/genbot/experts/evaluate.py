@@ -14,6 +14,7 @@ from typing import Any
 import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.envs.locomotion import xy_tracking_error
 from genbot.experts.policy import Policy
 from genbot.generate.robot import RobotModel
 
@@ -53,7 +54,7 @@ def evaluate(
         reward, done = reward.cpu(), done.cpu()
         total += reward * active
         length += active.float()
-        error += env._state["lin_vel"][:, :2].sub(env.commands[:, :2]).abs().mean(1).cpu() * active
+        error += xy_tracking_error(env.commands, env.trunk_linear_velocity).cpu() * active
         for key, value in extras["log"].items():
             if key.startswith("/reward/"):
                 terms[key[8:]] = terms.get(key[8:], 0.0) + float(value)
