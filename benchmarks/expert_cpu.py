@@ -3,8 +3,9 @@
 Issue 4 target: evaluation return >= 30 of 60 after 60 minutes on 2 cores, under the paper's
 protocol (curriculum 1, full randomisation, return until first termination or 1000 steps).
 Prints the learning curve (training return, curriculum, steps/s) and evaluates every saved
-checkpoint, so the curve has evaluation points. Baseline in the same run: a policy that always
-outputs zero (targets at the nominal pose) under the same protocol.
+checkpoint, so the curve has evaluation points. Baselines in the same run: a policy that always
+outputs zero (targets at the nominal pose) under the same protocol, and the training throughput
+of the preset with its PPO update in float32 instead of the preset's precision.
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert]
 """
 
@@ -13,7 +14,10 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import statistics
+import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -32,6 +36,14 @@ class ZeroPolicy:
 
     def act(self, env):
         return torch.zeros(env.num_envs, env.num_actions)
+
+
+def throughput(robot, cfg, iterations: int = 16) -> float:
+    """Median training steps/s (rollout + PPO update) over a short fresh run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        rows: list[float] = []
+        train_expert(robot, Path(tmp), cfg, iterations=iterations, on_iteration=lambda r: rows.append(r["/perf/steps_per_second"]))
+    return statistics.median(rows[2:])
 
 
 def main() -> None:
@@ -68,6 +80,10 @@ def main() -> None:
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
     (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x)")
+    if cfg.uses_mixed_precision("cpu"):
+        fast = throughput(robot, cfg)
+        slow = throughput(robot, replace(cfg, mixed_precision=False))
+        print(f"throughput: preset (bf16 PPO update) {fast:.0f} steps/s, float32 update {slow:.0f} steps/s -> {fast / slow:.2f}x")
 
 
 if __name__ == "__main__":

@@ -58,6 +58,23 @@ def test_resume_continues_from_the_last_checkpoint(robot, run, tmp_path):
     assert load_checkpoint(out / "latest.pt")["iter"] == 4
 
 
+def test_bf16_update_only_where_native_and_recorded(robot, run, tmp_path):
+    from genbot.experts.config import native_bf16
+
+    def algorithm(path):
+        return load_checkpoint(path)["infos"]["train_cfg"]["algorithm"]
+
+    assert expert_config("paper").rsl_rl("cpu")["algorithm"]["use_mixed_precision"] is False
+    assert algorithm(run / "latest.pt")["use_mixed_precision"] == native_bf16("cpu")
+    for precision in (True, False):
+        out = tmp_path / str(precision)
+        train_expert(robot, out, expert_config("cpu", **TINY, mixed_precision=precision), iterations=2)
+        state = load_checkpoint(out / "latest.pt")
+        assert algorithm(out / "latest.pt")["use_mixed_precision"] is precision
+        weights = [w for k, w in state["actor_state_dict"].items() if k.startswith("mlp.")]
+        assert weights and all(w.dtype == torch.float32 and torch.isfinite(w).all() for w in weights)
+
+
 def test_evaluate_gives_finite_per_robot_numbers(robot, run):
     result = evaluate(ExpertPolicy(run), robot, "quadruped/8", num_envs=8)
     assert np.isfinite(result.mean_return) and 0 <= result.mean_return <= 60

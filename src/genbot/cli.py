@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -146,11 +147,14 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
         torch.set_num_threads(args.threads)
     robot = _robot(args.robot)
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
+    if args.precision:
+        cfg = replace(cfg, mixed_precision={"auto": None, "bf16": True, "fp32": False}[args.precision])
     total = args.iterations or cfg.iterations_for(robot.description.robot_class)
     out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
     console = _console()
     console.print(f"training {args.robot} ({robot.description.robot_class}, {robot.description.num_joints} joints), preset {args.preset}: "
-                  f"{cfg.num_envs} envs x {cfg.num_steps_per_env} steps x {total} iterations -> {out}")
+                  f"{cfg.num_envs} envs x {cfg.num_steps_per_env} steps x {total} iterations, "
+                  f"PPO update in {'bf16' if cfg.uses_mixed_precision(args.device) else 'fp32'} -> {out}")
     with _progress(console, "train") as progress:
         task = progress.add_task("iterations", total=total, status="")
 
@@ -439,6 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-interval", type=int, help="checkpoint every N iterations")
     p.add_argument("--seed", type=int)
     p.add_argument("--threads", type=int, help="torch threads")
+    p.add_argument("--precision", choices=("auto", "bf16", "fp32"),
+                   help="PPO update precision (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
     p.set_defaults(func=cmd_train_expert)
 

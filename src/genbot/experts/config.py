@@ -2,9 +2,12 @@
 
 `cpu` keeps every PPO hyper-parameter of Table 3 and changes only what a 2-core machine forces:
 512 envs instead of 4096 (the batch is 12,288 instead of 98,304; 4 mini-batches of 3,072), a few
-thousand iterations instead of 17,500, empirical observation normalisation, and a curriculum step
+thousand iterations instead of 17,500, empirical observation normalisation, a curriculum step
 of 0.05 instead of 0.01, because with 512 envs each env ends only about one episode a minute and
-+0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md).
++0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md), and
+bfloat16 autocast in the PPO update where the CPU computes bf16 natively (AMX): the update is the
+larger half of an iteration on 2 cores and runs about twice as fast in bf16 (benchmarks/expert_cpu.py).
+Rollouts, advantages, parameters and optimiser state stay float32 either way.
 """
 
 from __future__ import annotations
@@ -38,11 +41,18 @@ class ExpertConfig:
     save_interval: int = 1000
     curriculum_step: float = 0.01
     seed: int = 42
+    mixed_precision: bool | None = False
+    """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`); None = where native."""
 
     def iterations_for(self, robot_class: str) -> int:
         return self.iterations[robot_class]
 
-    def rsl_rl(self) -> dict[str, Any]:
+    def uses_mixed_precision(self, device: str) -> bool:
+        if self.mixed_precision is not None:
+            return self.mixed_precision
+        return native_bf16(device)
+
+    def rsl_rl(self, device: str = "cpu") -> dict[str, Any]:
         """The train_cfg dict rsl-rl-lib 5.5.1's OnPolicyRunner/PPO expect."""
         return {
             "num_steps_per_env": self.num_steps_per_env,
@@ -62,6 +72,7 @@ class ExpertConfig:
                 "max_grad_norm": self.max_grad_norm,
                 "value_loss_coef": self.value_loss_coef,
                 "use_clipped_value_loss": True,
+                "use_mixed_precision": self.uses_mixed_precision(device),
             },
             "actor": {
                 "class_name": "MLPModel",
@@ -90,8 +101,19 @@ PRESETS: dict[str, ExpertConfig] = {
         iterations={"quadruped": 2500, "hexapod": 2500, "humanoid": 4000},
         save_interval=100,
         curriculum_step=0.05,
+        mixed_precision=None,
     ),
 }
+
+
+def native_bf16(device: str) -> bool:
+    """Whether `device` multiplies bfloat16 matrices natively (CPU AMX tiles, or a CUDA GPU with bf16);
+    elsewhere bf16 autocast is emulated and slower than float32."""
+    import torch
+
+    if torch.device(device).type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return bool(torch.cpu._is_amx_tile_supported())
 
 
 def expert_config(preset: str, **overrides: Any) -> ExpertConfig:

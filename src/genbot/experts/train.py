@@ -31,7 +31,7 @@ LATEST = "latest.pt"
 def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
     from rsl_rl.runners import OnPolicyRunner
 
-    return OnPolicyRunner(env, cfg.rsl_rl(), log_dir=None, device=device)
+    return OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
 
 
 def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
@@ -96,7 +96,7 @@ def train_expert(
     alg.train_mode()
     steps_per_iter = cfg.num_envs * cfg.num_steps_per_env
     info = {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "num_joints": desc.num_joints,
-            "train_cfg": cfg.rsl_rl()}
+            "train_cfg": cfg.rsl_rl(device)}
     returns: list[float] = []
     it = start - 1
     began = time.monotonic()
