@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Callable
 
 from genbot.errors import GenbotError
+from genbot.experts.config import PRECISIONS
 
 
 def _console():
@@ -148,7 +149,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     robot = _robot(args.robot)
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
-        cfg = replace(cfg, mixed_precision={"auto": None, "bf16": True, "fp32": False}[args.precision])
+        cfg = replace(cfg, mixed_precision=PRECISIONS[args.precision])
     total = args.iterations or cfg.iterations_for(robot.description.robot_class)
     out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
     console = _console()
@@ -443,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-interval", type=int, help="checkpoint every N iterations")
     p.add_argument("--seed", type=int)
     p.add_argument("--threads", type=int, help="torch threads")
-    p.add_argument("--precision", choices=("auto", "bf16", "fp32"),
+    p.add_argument("--precision", choices=PRECISIONS,
                    help="PPO update precision (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
     p.set_defaults(func=cmd_train_expert)

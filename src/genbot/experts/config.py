@@ -6,7 +6,8 @@ thousand iterations instead of 17,500, empirical observation normalisation, a cu
 of 0.05 instead of 0.01, because with 512 envs each env ends only about one episode a minute and
 +0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md), and
 bfloat16 autocast in the PPO update where the CPU computes bf16 natively (AMX): the update is the
-larger half of an iteration on 2 cores and runs about twice as fast in bf16 (benchmarks/expert_cpu.py).
+larger half of an iteration on 2 cores and drops from 0.98 to 0.45 s in bf16, 1.29x end to end
+(benchmarks/expert_cpu.py).
 Rollouts, advantages, parameters and optimiser state stay float32 either way.
 """
 
@@ -104,6 +105,10 @@ PRESETS: dict[str, ExpertConfig] = {
         mixed_precision=None,
     ),
 }
+
+
+PRECISIONS: dict[str, bool | None] = {"auto": None, "bf16": True, "fp32": False}
+"""`--precision` names for ExpertConfig.mixed_precision."""
 
 
 def native_bf16(device: str) -> bool:
