@@ -6,7 +6,7 @@ Prints the learning curve (training return, curriculum, steps/s) and evaluates e
 checkpoint, so the curve has evaluation points. Baselines in the same run: a policy that always
 outputs zero (targets at the nominal pose) under the same protocol, and the training throughput
 of the preset with its PPO update in float32 instead of the preset's precision.
-Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert]
+Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
 """
 
 from __future__ import annotations
@@ -52,11 +52,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/bench_expert"))
     parser.add_argument("--eval-envs", type=int, default=256)
     parser.add_argument("--save-interval", type=int, default=150)
+    parser.add_argument("--seed", type=int, default=None, help="training seed (default: the preset's, 42)")
     args = parser.parse_args()
     torch.set_num_threads(2)
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
-    cfg = expert_config("cpu", save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
+    cfg = expert_config("cpu", seed=args.seed, save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
     curve = []
 
     def log(row: dict) -> None:

@@ -122,7 +122,11 @@ def test_randomization_follows_the_curriculum(robots):
     friction = env.sim.param("geom_friction")[:, 0, 0]
     gravity = env.sim.param("opt.gravity")[:, 2]
     mass = env.sim.param("body_mass")[:, env.scene.trunk]
-    assert friction.min() >= 0.05 and friction.max() <= 2.0 and friction.std() > 0.2
+    # The robot's material U(0.05, 2.0) averaged with the ground's 1.0, as the paper's simulator does.
+    assert friction.min() >= 0.525 and friction.max() <= 1.5 and friction.std() > 0.1
+    assert (env.sim.param("geom_friction")[:, :, 0] == friction[:, None]).all()  # floor and robot agree
+    damping = env.sim.param("geom_solref")[:, 0, 1]
+    assert damping.min() >= 0.75 and damping.max() <= 1.0 and damping.std() > 0.03  # restitution e/2 in [0, 0.5]
     assert gravity.min() >= -10.81 and gravity.max() <= -8.81 and gravity.std() > 0.2
     assert (mass - 6.921).abs().max() <= 2.0 + 1e-9 and mass.std() > 0.5
     assert env.dr.motor_strength.min() >= 0.5 and env.dr.motor_strength.max() <= 1.5
@@ -130,6 +134,16 @@ def test_randomization_follows_the_curriculum(robots):
     assert torch.allclose(calm.sim.param("opt.gravity")[:, 2], torch.tensor(-9.81, dtype=torch.float64), atol=1e-5)
     assert torch.all(calm.dr.p_factor == 1.0) and not calm.dr.delayed.any()
     assert (env.commands.abs() <= 1).all()
+
+
+def test_start_pose_scales_the_nominal_angles(robots):
+    env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=64, fixed_curriculum=1.0))
+    nominal = env.scene.nominal
+    ratio = env._state["q"] / nominal  # every quadruped/8 joint has a non-zero nominal angle
+    assert ratio.min() >= 0.5 - 1e-4 and ratio.max() <= 1.5 + 1e-4 and ratio.std() > 0.2
+    calm = LocomotionEnv(robots["humanoid/12"], EnvConfig(num_envs=4, fixed_curriculum=1.0))
+    zero = calm.scene.nominal == 0
+    assert zero.any() and (calm._state["q"][:, zero].abs() < 1e-6).all()
 
 
 def test_observation_dropout_really_drops(robots):

@@ -16,7 +16,7 @@ class RandomizationConfig:
     d_gain_factor: tuple[float, float] = (0.5, 1.5)
     joint_offset: tuple[float, float] = (-0.05, 0.05)
     start_orientation: tuple[float, float] = (-0.0625, 0.0625)  # x pi, roll and pitch; yaw is free
-    start_joint_position: tuple[float, float] = (-0.5, 0.5)  # x half the joint range
+    start_joint_position: tuple[float, float] = (-0.5, 0.5)  # factor on q_nom: q_nom * (1 + u)
     start_joint_velocity: tuple[float, float] = (-0.5, 0.5)  # x max velocity, clipped to +-1 rad/s
     start_linear_velocity: tuple[float, float] = (-0.5, 0.5)
     start_angular_velocity: tuple[float, float] = (-0.5, 0.5)

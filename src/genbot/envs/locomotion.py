@@ -117,8 +117,11 @@ class LocomotionEnv(VecEnv):
         roll = self._u(n) * math.pi * r.start_orientation[1] * c
         pitch = self._u(n) * math.pi * r.start_orientation[1] * c
         yaw = self._u(n) * math.pi * c
-        half = (scene.soft_upper - scene.soft_lower) / 2
-        q = scene.nominal + self._u(n, scene.num_joints) * r.start_joint_position[1] * half * c[:, None]
+        # Table 1's starting joint position *factor* scales the nominal angle (facts 3.8), so joints
+        # whose nominal angle is 0 start at 0. Measured on quadruped/8: drawing instead within
+        # +-0.5 x half the range (+-1.3 rad at the thigh) put a quarter of a trained expert's
+        # falls in the first 30 steps of an episode.
+        q = scene.nominal * (1 + self._u(n, scene.num_joints) * r.start_joint_position[1] * c[:, None])
         q = torch.maximum(torch.minimum(q, scene.soft_upper), scene.soft_lower)
         qd = (self._u(n, scene.num_joints) * r.start_joint_velocity[1] * scene.max_velocity * c[:, None]).clamp(-1, 1)
         qpos = torch.zeros(n, self.sim.qpos.shape[1], device=self.device)

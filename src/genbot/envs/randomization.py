@@ -3,10 +3,16 @@
 Ranges grow with c from zero (or from their midpoint when not zero-centred) to the table's values.
 Physics parameters are resampled for a random 0.2 % of envs every control step; at construction
 every env is sampled once at its own c (so an evaluation at c = 1 starts fully randomised, unlike
-the released code, whose evaluation envs began at c = 0 values). MuJoCo has one sliding friction
-coefficient, so the static-friction range drives it. Restitution maps to the contact damping ratio
-(1 - 0.5 e: ratios below 0.5 made MuJoCo unstable at our gains) and grows from 0, not from its
-midpoint: a half-bouncy floor at c = 0 would make the easiest stage of the curriculum the bounciest.
+the released code, whose evaluation envs began at c = 0 values).
+
+Friction and restitution are the robot's material, as in the paper's simulator (Isaac Lab), whose
+ground has friction 1 and restitution 0 and whose contacts take the *average* of the two materials
+(facts file 3.1). MuJoCo combines by maximum, so we write the averaged contact value into the geoms:
+friction (1 + f)/2 in [0.525, 1.5] at c = 1 (drawing f itself would put the robot on near-ice,
+0.05, that the paper never simulated), restitution e/2. MuJoCo has one sliding friction
+coefficient, so the static-friction range drives it. Contact restitution maps to the contact
+damping ratio (1 - 0.5 e: ratios below 0.5 made MuJoCo unstable at our gains) and grows from 0,
+not from its midpoint: a half-bouncy floor at c = 0 would make the easiest stage the bounciest.
 """
 
 from __future__ import annotations
@@ -16,6 +22,9 @@ import torch
 from genbot.envs.config import RandomizationConfig
 from genbot.envs.scene import Scene
 from genbot.sim.base import BatchedSim
+
+GROUND_FRICTION, GROUND_RESTITUTION = 1.0, 0.0
+"""The paper's ground material; a contact averages it with the robot's randomised material."""
 
 
 def from_low(lo_hi: tuple[float, float], c: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -68,10 +77,10 @@ class DomainRandomization:
         armature = around_midpoint(cfg.joint_armature, cj, self._u(n, j)).to(sim.device, sim.qpos.dtype)
         sim.param("dof_frictionloss")[ids[:, None], dofs] = frictionloss
         sim.param("dof_armature")[ids[:, None], dofs] = armature
-        friction = around_midpoint(cfg.static_friction, c, self._u(n))
+        friction = (around_midpoint(cfg.static_friction, c, self._u(n)) + GROUND_FRICTION) / 2
         sim.param("geom_friction")[ids, :, 0] = friction[:, None].to(sim.device, sim.qpos.dtype)
-        restitution = from_low(cfg.restitution, c, self._u(n))
-        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact; e = 1: underdamped (0.5)
+        restitution = (from_low(cfg.restitution, c, self._u(n)) + GROUND_RESTITUTION) / 2
+        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact; e = 1 would be 0.5
         sim.param("geom_solref")[ids, :, 1] = damping_ratio[:, None].to(sim.device, sim.qpos.dtype)
         gravity = around_midpoint(cfg.gravity_z, c, self._u(n))
         sim.param("opt.gravity")[ids, 2] = gravity.to(sim.device, sim.qpos.dtype)
