@@ -52,7 +52,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/bench_expert"))
     parser.add_argument("--eval-envs", type=int, default=256)
     parser.add_argument("--save-interval", type=int, default=150)
-    parser.add_argument("--seed", type=int, default=None, help="training seed (default: the preset's, 42)")
+    parser.add_argument("--seed", type=int, default=None, help="training seed (default: the preset's)")
     args = parser.parse_args()
     torch.set_num_threads(2)
     shutil.rmtree(args.out, ignore_errors=True)

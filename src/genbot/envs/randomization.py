@@ -21,10 +21,11 @@ import torch
 
 from genbot.envs.config import RandomizationConfig
 from genbot.envs.scene import Scene
+from genbot.generate.mjcf import FLOOR_FRICTION
 from genbot.sim.base import BatchedSim
 
-GROUND_FRICTION, GROUND_RESTITUTION = 1.0, 0.0
-"""The paper's ground material; a contact averages it with the robot's randomised material."""
+GROUND_FRICTION, GROUND_RESTITUTION = FLOOR_FRICTION[0], 0.0
+"""The ground's material (the floor the generator writes); a contact averages it with the robot's."""
 
 
 def from_low(lo_hi: tuple[float, float], c: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -80,7 +81,7 @@ class DomainRandomization:
         friction = (around_midpoint(cfg.static_friction, c, self._u(n)) + GROUND_FRICTION) / 2
         sim.param("geom_friction")[ids, :, 0] = friction[:, None].to(sim.device, sim.qpos.dtype)
         restitution = (from_low(cfg.restitution, c, self._u(n)) + GROUND_RESTITUTION) / 2
-        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact; e = 1 would be 0.5
+        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact
         sim.param("geom_solref")[ids, :, 1] = damping_ratio[:, None].to(sim.device, sim.qpos.dtype)
         gravity = around_midpoint(cfg.gravity_z, c, self._u(n))
         sim.param("opt.gravity")[ids, 2] = gravity.to(sim.device, sim.qpos.dtype)

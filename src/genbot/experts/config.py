@@ -6,7 +6,7 @@ thousand iterations instead of 17,500, empirical observation normalisation, a cu
 of 0.05 instead of 0.01, because with 512 envs each env ends only about one episode a minute and
 +0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md), and
 bfloat16 autocast in the PPO update where the CPU computes bf16 natively (AMX): the update is the
-larger half of an iteration on 2 cores and drops from 0.98 to 0.45 s in bf16, 1.29x end to end
+larger half of an iteration on 2 cores and drops from 0.98 to 0.45 s in bf16, 1.29-1.33x end to end
 (benchmarks/expert_cpu.py).
 Rollouts, advantages, parameters and optimiser state stay float32 either way.
 """
