@@ -5,7 +5,8 @@ protocol (curriculum 1, full randomisation, return until first termination or 10
 Prints the learning curve (training return, curriculum, steps/s) and evaluates every saved
 checkpoint, so the curve has evaluation points. Baselines in the same run: a policy that always
 outputs zero (targets at the nominal pose) under the same protocol, and the training throughput
-of the preset with its PPO update in float32 instead of the preset's precision.
+of the preset with its PPO update in float32 instead of the preset's precision, and with elliptic
+friction cones (the physics before GenBot switched to pyramidal ones) instead of pyramidal.
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
 """
 
@@ -20,6 +21,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import mujoco
 import torch
 
 from genbot.experts.config import expert_config
@@ -27,6 +29,7 @@ from genbot.experts.evaluate import evaluate
 from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
+from genbot.generate.robot import RobotModel
 
 ROBOT = "quadruped/8"
 
@@ -44,6 +47,12 @@ def throughput(robot, cfg, iterations: int = 16) -> float:
         rows: list[float] = []
         train_expert(robot, Path(tmp), cfg, iterations=iterations, on_iteration=lambda r: rows.append(r["/perf/steps_per_second"]))
     return statistics.median(rows[2:])
+
+
+def with_elliptic_cones(robot: RobotModel) -> RobotModel:
+    spec = robot.spec.copy()
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    return RobotModel.from_spec(spec, robot.description)
 
 
 def main() -> None:
@@ -81,10 +90,12 @@ def main() -> None:
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
     (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x)")
+    preset = throughput(robot, cfg)
     if cfg.uses_mixed_precision("cpu"):
-        fast = throughput(robot, cfg)
-        slow = throughput(robot, replace(cfg, mixed_precision=False))
-        print(f"throughput: preset (bf16 PPO update) {fast:.0f} steps/s, float32 update {slow:.0f} steps/s -> {fast / slow:.2f}x")
+        fp32 = throughput(robot, replace(cfg, mixed_precision=False))
+        print(f"throughput: preset (bf16 PPO update) {preset:.0f} steps/s, float32 update {fp32:.0f} steps/s -> {preset / fp32:.2f}x")
+    elliptic = throughput(with_elliptic_cones(robot), cfg)
+    print(f"throughput: preset (pyramidal cones) {preset:.0f} steps/s, elliptic cones {elliptic:.0f} steps/s -> {preset / elliptic:.2f}x")
 
 
 if __name__ == "__main__":

@@ -2,12 +2,13 @@
 
 `cpu` keeps every PPO hyper-parameter of Table 3 and changes only what a 2-core machine forces:
 512 envs instead of 4096 (the batch is 12,288 instead of 98,304; 4 mini-batches of 3,072), a few
-thousand iterations instead of 17,500, empirical observation normalisation, a curriculum step
-of 0.05 instead of 0.01, because with 512 envs each env ends only about one episode a minute and
-+0.01 per episode would leave the curriculum near 0.2 after an hour (cpu_ppo_calibration.md), and
-bfloat16 autocast in the PPO update where the CPU computes bf16 natively (AMX): the update is the
-larger half of an iteration on 2 cores and drops from 0.98 to 0.45 s in bf16, 1.29-1.33x end to end
-(benchmarks/expert_cpu.py).
+thousand iterations instead of 17,500, empirical observation normalisation, a curriculum step of
+0.07 instead of 0.01, and bfloat16 autocast in the PPO update where the CPU computes bf16 natively
+(AMX): the update drops from 0.98 to 0.45 s in bf16, 1.28-1.34x end to end (benchmarks/expert_cpu.py).
+The step keeps the paper's curriculum pace relative to the run: each env ends at most
+iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in the preset's 2,500,
+so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
++0.01 the curriculum stays near 0.2 after an hour on 2 cores).
 Rollouts, advantages, parameters and optimiser state stay float32 either way.
 """
 
@@ -101,7 +102,7 @@ PRESETS: dict[str, ExpertConfig] = {
         obs_normalization=True,
         iterations={"quadruped": 2500, "hexapod": 2500, "humanoid": 4000},
         save_interval=100,
-        curriculum_step=0.05,
+        curriculum_step=0.07,
         mixed_precision=None,
     ),
 }

@@ -21,14 +21,15 @@ if TYPE_CHECKING:
 
 TIMESTEP = 0.005
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
-# Elliptic cones; impratio 10 measured best here: a PD-held quadruped/8 (hexapod/8) slid its feet
-# 4.6 cm (0.6 cm) in 5 s vs 7.2 (4.3) cm at impratio 1 and 80 (7.8) cm at 100, where Newton's
-# 10 iterations no longer converge and float32 MuJoCo Warp departs from C by 0.14 rad within 0.2 s
-# (3e-7 at impratio 10). Newton with 10 iterations / 20 line-search steps (cpu_sim_bench.md sec. 4).
+# Pyramidal cones with impratio 10: on 2 cores the physics of a 512-env quadruped/8 rollout takes
+# 0.55 s per PPO iteration instead of 0.80 s with elliptic cones (the rollout's largest share),
+# and a PD-held hexapod/8 slides its feet 1.6 cm in 5 s (elliptic: 0.5; pyramidal at impratio 1:
+# 6.3). At impratio 100 Newton's 10 iterations no longer converge and float32 MuJoCo Warp departs
+# from C. Newton with 10 iterations / 20 line-search steps (cpu_sim_bench.md sec. 4).
 SIM_OPTIONS = {
     "timestep": TIMESTEP,
     "integrator": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "cone": mujoco.mjtCone.mjCONE_ELLIPTIC,
+    "cone": mujoco.mjtCone.mjCONE_PYRAMIDAL,
     "impratio": 10.0,
     "solver": mujoco.mjtSolver.mjSOL_NEWTON,
     "iterations": 10,

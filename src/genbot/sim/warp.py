@@ -16,7 +16,7 @@ from genbot.sim.base import OUTPUT_FIELDS, PARAM_FIELDS, BatchedSim
 
 def contact_capacity(model: mujoco.MjModel) -> tuple[int, int]:
     """Per-world contact and constraint capacity: room for every robot geom touching the floor
-    a few times, plus self-contacts; elliptic contacts take up to 6 rows each."""
+    a few times, plus self-contacts; a pyramidal condim-3 contact takes 4 rows (6 leaves headroom)."""
     nconmax = max(32, 4 * int(model.ngeom))
     return nconmax, 6 * nconmax + 2 * int(model.nv)
 
