@@ -8,7 +8,8 @@ thousand iterations instead of 17,500, empirical observation normalisation, a cu
 The step keeps the paper's curriculum pace relative to the run: each env ends at most
 iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in the preset's 2,500,
 so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
-+0.01 the curriculum stays near 0.2 after an hour on 2 cores).
++0.01 the curriculum stays near 0.2 after an hour on 2 cores). One step serves every class; the
+humanoids' 4,000 iterations alone would give 0.11.
 Rollouts, advantages, parameters and optimiser state stay float32 either way.
 """
 
