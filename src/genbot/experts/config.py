@@ -96,14 +96,22 @@ class ExpertConfig:
         return asdict(self)
 
 
+def paced_curriculum_step(iterations: int, paper: ExpertConfig = ExpertConfig(), robot_class: str = "quadruped") -> float:
+    """The curriculum step that lets an env climb as many units of c in `iterations` as the paper's
+    step does in its run (episodes per env scale with iterations): 0.07 for 2,500 iterations."""
+    return round(paper.curriculum_step * paper.iterations_for(robot_class) / iterations, 4)
+
+
+_CPU_ITERATIONS = {"quadruped": 2500, "hexapod": 2500, "humanoid": 4000}
+
 PRESETS: dict[str, ExpertConfig] = {
     "paper": ExpertConfig(),
     "cpu": ExpertConfig(
         num_envs=512,
         obs_normalization=True,
-        iterations={"quadruped": 2500, "hexapod": 2500, "humanoid": 4000},
+        iterations=_CPU_ITERATIONS,
         save_interval=100,
-        curriculum_step=0.07,
+        curriculum_step=paced_curriculum_step(_CPU_ITERATIONS["quadruped"]),
         mixed_precision=None,
     ),
 }
