@@ -93,11 +93,32 @@ def test_software_knee_limit_layer(robots):
 def test_curriculum_is_per_env(robots):
     env = LocomotionEnv(robots["hexapod/8"], EnvConfig(num_envs=3))
     env.curriculum[:] = 0.5
-    env.episode_length_buf[:] = 1000
+    env.episode_steps[:] = 1000
     env.tracking_error_sum[:] = torch.tensor([0.1, 0.9, 0.1]) * 1000
     truncated = torch.tensor([True, True, False])
     env._update_curriculum(torch.arange(3), truncated)
     assert env.curriculum.tolist() == pytest.approx([0.51, 0.49, 0.49])
+
+
+def test_staggered_episodes_time_out_apart_and_judge_the_steps_they_ran(robots):
+    env = LocomotionEnv(robots["hexapod/8"], EnvConfig(num_envs=64, episode_length=50, fixed_curriculum=0.0))
+    env.stagger_episodes()
+    clocks = env.episode_length_buf.clone()
+    assert clocks.min() >= 0 and clocks.max() < 50 and len(clocks.unique()) > 20
+    first_timeout = torch.full((64,), -1)
+    for i in range(50):
+        _, _, done, extras = env.step(torch.zeros(64, env.num_actions))
+        first_timeout[(first_timeout < 0) & extras["time_outs"]] = i + 1
+    ran = first_timeout >= 0
+    assert len(first_timeout[ran].unique()) > 10  # time-outs spread over the steps, not one burst
+    assert (first_timeout[ran] == 50 - clocks[ran]).all()
+    env = LocomotionEnv(robots["hexapod/8"], EnvConfig(num_envs=2, episode_length=50))
+    env.curriculum[:] = 0.5
+    env.episode_length_buf[:] = 50
+    env.episode_steps[:] = 10  # a staggered first episode: 10 steps ran, error 0.3 m/s on each
+    env.tracking_error_sum[:] = 0.3 * 10
+    env._update_curriculum(torch.arange(2), torch.tensor([True, True]))
+    assert env.curriculum.tolist() == pytest.approx([0.51, 0.51])
 
 
 def test_terminations_truncations_and_nonfinite_resets(robots):

@@ -72,7 +72,8 @@ class LocomotionEnv(VecEnv):
         self.coefficients = rewards.coefficients(cfg.reward_preset, self.robot_class, cfg.reward_overrides)
         self.dt = cfg.control_dt
         zeros = lambda *s, **k: torch.zeros(*s, device=self.device, **k)  # noqa: E731
-        self.episode_length_buf = zeros(n, dtype=torch.long)
+        self.episode_length_buf = zeros(n, dtype=torch.long)  # the time-out clock
+        self.episode_steps = zeros(n, dtype=torch.long)  # steps actually run since the last reset
         self.curriculum = torch.full((n,), cfg.fixed_curriculum if cfg.fixed_curriculum is not None else 0.0, device=self.device)
         self.commands = zeros(n, 3)
         self.actions, self.last_actions, self.last_last_actions = zeros(n, j), zeros(n, j), zeros(n, j)
@@ -140,12 +141,21 @@ class LocomotionEnv(VecEnv):
         self.last_qd[ids] = qd
         self.last_contact[ids] = False
         self.episode_length_buf[ids] = 0
+        self.episode_steps[ids] = 0
         self.tracking_error_sum[ids] = 0.0
         self.episode_return[ids] = 0.0
         for v in self.episode_terms.values():
             v[ids] = 0.0
         self._resample_commands(ids)
         self.sim.forward(sim_ids)
+
+    def stagger_episodes(self) -> None:
+        """Start each env's time-out clock at a random step in [0, episode_length), as rsl-rl's
+        `learn(init_at_random_ep_len=True)` does in the released training (facts file 3.10), so the
+        envs do not all time out, and climb the curriculum, in the same iteration. The first
+        episode is then shorter; its tracking error is averaged over the steps it ran."""
+        high = self.max_episode_length
+        self.episode_length_buf[:] = torch.randint(0, high, (self.num_envs,), generator=self.gen, device=self.device)
 
     def reset(self) -> tuple[TensorDict, dict]:
         ids = torch.arange(self.num_envs, device=self.device)
@@ -215,6 +225,7 @@ class LocomotionEnv(VecEnv):
         self._apply_actions(actions)
         self.sim.step(cfg.decimation)
         self.episode_length_buf += 1
+        self.episode_steps += 1
         s = self._read_state()
         bad = self.sim.nonfinite().to(self.device)
 
@@ -273,7 +284,7 @@ class LocomotionEnv(VecEnv):
     def _update_curriculum(self, done_ids: torch.Tensor, truncated: torch.Tensor) -> None:
         if self.cfg.fixed_curriculum is not None or len(done_ids) == 0:
             return
-        length = self.episode_length_buf[done_ids].clamp(min=1).float()
+        length = self.episode_steps[done_ids].clamp(min=1).float()
         good = truncated[done_ids] & (self.tracking_error_sum[done_ids] / length < self.cfg.curriculum_tracking_threshold)
         step = torch.where(good, self.cfg.curriculum_step, -self.cfg.curriculum_step)
         self.curriculum[done_ids] = (self.curriculum[done_ids] + step).clamp(0.0, 1.0)
@@ -298,7 +309,7 @@ class LocomotionEnv(VecEnv):
         log["/env/curriculum"] = float(self.curriculum.mean())
         log["/env/nonfinite_resets"] = float(bad.sum())
         if len(done_ids):
-            length = self.episode_length_buf[done_ids].float()
+            length = self.episode_steps[done_ids].float()
             log["/episode/return"] = float(self.episode_return[done_ids].mean())
             log["/episode/length"] = float(length.mean())
             log["/episode/timeout_fraction"] = float(truncated[done_ids].float().mean())

@@ -44,6 +44,9 @@ class ExpertConfig:
     save_interval: int = 1000
     curriculum_step: float = 0.01
     seed: int = 42
+    random_initial_episode_length: bool = True
+    """Stagger the envs' time-out clocks when training starts (the released training's
+    `init_at_random_ep_len=True`; the paper is silent)."""
     mixed_precision: bool | None = False
     """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`); None = where native."""
 

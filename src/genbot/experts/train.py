@@ -83,6 +83,8 @@ def train_expert(
         runner.alg.load(state, None, True)
         env.curriculum[:] = state["curriculum"].to(env.device)
         start = int(state["iter"]) + 1
+    if cfg.random_initial_episode_length:
+        env.stagger_episodes()
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(
         out / "config.json",
