@@ -4,7 +4,7 @@
 512 envs instead of 4096 (the batch is 12,288 instead of 98,304; 4 mini-batches of 3,072), a few
 thousand iterations instead of 17,500, empirical observation normalisation, a curriculum step of
 0.07 instead of 0.01, and bfloat16 autocast in the PPO update where the CPU computes bf16 natively
-(AMX): the update drops from 0.98 to 0.45 s in bf16, 1.28-1.34x end to end (benchmarks/expert_cpu.py).
+(AMX): the update drops from 0.98 to 0.45 s in bf16, 1.28-1.40x end to end (benchmarks/expert_cpu.py, four runs).
 The step keeps the paper's curriculum pace relative to the run: each env ends at most
 iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in the preset's 2,500,
 so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
