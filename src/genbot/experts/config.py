@@ -45,8 +45,8 @@ class ExpertConfig:
     curriculum_step: float = 0.01
     seed: int = 42
     random_initial_episode_length: bool = True
-    """Stagger the envs' time-out clocks when training starts (the released training's
-    `init_at_random_ep_len=True`; the paper is silent)."""
+    """Stagger the envs' time-out clocks each time training starts or resumes (the released
+    training's `init_at_random_ep_len=True`; the paper is silent). Evaluation never staggers."""
     mixed_precision: bool | None = False
     """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`); None = where native."""
 
