@@ -281,11 +281,14 @@ class LocomotionEnv(VecEnv):
             total += value
         return total.clamp(min=0.0), terms
 
+    def _episode_tracking_error(self, ids: torch.Tensor) -> torch.Tensor:
+        """Mean xy tracking error (m/s) over the steps each env's current episode has run."""
+        return self.tracking_error_sum[ids] / self.episode_steps[ids].clamp(min=1).float()
+
     def _update_curriculum(self, done_ids: torch.Tensor, truncated: torch.Tensor) -> None:
         if self.cfg.fixed_curriculum is not None or len(done_ids) == 0:
             return
-        length = self.episode_steps[done_ids].clamp(min=1).float()
-        good = truncated[done_ids] & (self.tracking_error_sum[done_ids] / length < self.cfg.curriculum_tracking_threshold)
+        good = truncated[done_ids] & (self._episode_tracking_error(done_ids) < self.cfg.curriculum_tracking_threshold)
         step = torch.where(good, self.cfg.curriculum_step, -self.cfg.curriculum_step)
         self.curriculum[done_ids] = (self.curriculum[done_ids] + step).clamp(0.0, 1.0)
 
@@ -313,7 +316,7 @@ class LocomotionEnv(VecEnv):
             log["/episode/return"] = float(self.episode_return[done_ids].mean())
             log["/episode/length"] = float(length.mean())
             log["/episode/timeout_fraction"] = float(truncated[done_ids].float().mean())
-            log["/episode/xy_tracking_error"] = float((self.tracking_error_sum[done_ids] / length.clamp(min=1)).mean())
+            log["/episode/xy_tracking_error"] = float(self._episode_tracking_error(done_ids).mean())
             for name, value in self.episode_terms.items():
                 if name in terms:
                     log[f"/episode_reward/{name}"] = float(value[done_ids].mean())
