@@ -3,11 +3,14 @@
 Issue 4 target: evaluation return >= 30 of 60 after 60 minutes on 2 cores, under the paper's
 protocol (curriculum 1, full randomisation, return until first termination or 1000 steps).
 Prints the learning curve (training return, curriculum, steps/s) and evaluates every saved
-checkpoint, so the curve has evaluation points. Baselines in the same run: a policy that always
-outputs zero (targets at the nominal pose) under the same protocol, and the training throughput
-of the preset with its PPO update in float32 instead of the preset's precision, and with elliptic
-friction cones (the physics before GenBot switched to pyramidal ones) instead of pyramidal.
+checkpoint, so the curve has evaluation points, each with its gait signature: the share of steps
+with both feet of a left/right pair airborne, which T15 penalises. Baselines in the same run: a
+policy that always outputs zero (targets at the nominal pose) under the same protocol, and the
+training throughput of the preset with its PPO update in float32 instead of the preset's
+precision, and with elliptic friction cones (the physics before GenBot switched to pyramidal
+ones) instead of pyramidal (`--skip-throughput` leaves these two out).
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
+[--curriculum-step 0.07] [--skip-throughput]
 """
 
 from __future__ import annotations
@@ -49,6 +52,10 @@ def throughput(robot, cfg, iterations: int = 16) -> float:
     return statistics.median(rows[2:])
 
 
+def pairs(r) -> str:
+    return " ".join(f"{share:.2f}" for share in r.pair_airborne)
+
+
 def with_elliptic_cones(robot: RobotModel) -> RobotModel:
     spec = robot.spec.copy()
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -62,11 +69,13 @@ def main() -> None:
     parser.add_argument("--eval-envs", type=int, default=256)
     parser.add_argument("--save-interval", type=int, default=150)
     parser.add_argument("--seed", type=int, default=None, help="training seed (default: the preset's)")
+    parser.add_argument("--curriculum-step", type=float, default=None, help="curriculum step (default: the preset's)")
+    parser.add_argument("--skip-throughput", action="store_true", help="skip the float32 and elliptic-cone throughput baselines")
     args = parser.parse_args()
     torch.set_num_threads(2)
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
-    cfg = expert_config("cpu", seed=args.seed, save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
+    cfg = expert_config("cpu", seed=args.seed, curriculum_step=args.curriculum_step, save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
     curve = []
 
     def log(row: dict) -> None:
@@ -79,17 +88,20 @@ def main() -> None:
     print(f"trained {metrics['iterations']} iterations, {metrics['env_steps']:.3g} env steps in {time.time() - start:.0f} s "
           f"({metrics['env_steps'] / (time.time() - start):.0f} steps/s incl. PPO updates)")
     steps_per_iter = cfg.num_envs * cfg.num_steps_per_env
-    print(f"{'iteration':>9s} {'env steps':>10s} {'eval return @c=1':>17s} {'length':>7s} {'fell':>5s} {'xy err':>7s}")
+    print(f"{'iteration':>9s} {'env steps':>10s} {'eval return @c=1':>17s} {'length':>7s} {'fell':>5s} {'xy err':>7s} {'pairs airborne':>15s}")
     checkpoints = sorted((args.out / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
     for path in checkpoints:
         it = int(path.stem.split("_")[1])
         r = evaluate(ExpertPolicy(path), robot, ROBOT, num_envs=args.eval_envs)
-        print(f"{it:9d} {it * steps_per_iter:10.3g} {r.mean_return:17.2f} {r.mean_length:7.0f} {r.fall_fraction:5.0%} {r.xy_tracking_error:7.3f}", flush=True)
+        print(f"{it:9d} {it * steps_per_iter:10.3g} {r.mean_return:17.2f} {r.mean_length:7.0f} {r.fall_fraction:5.0%} {r.xy_tracking_error:7.3f} {pairs(r):>15s}", flush=True)
     final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
     baseline = evaluate(ZeroPolicy(), robot, ROBOT, num_envs=args.eval_envs)
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
     (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
-    print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x)")
+    print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x); "
+          f"share of steps with a foot pair airborne (front, hind): {pairs(final)}")
+    if args.skip_throughput:
+        return
     preset = throughput(robot, cfg)
     if cfg.uses_mixed_precision("cpu"):
         fp32 = throughput(robot, replace(cfg, mixed_precision=False))

@@ -47,6 +47,24 @@ def test_training_changes_the_policy_and_checkpoints(robot, run):
     assert [r["iteration"] for r in rows] == [0, 1, 2] and all("/reward/T1_xy_tracking" in r for r in rows)
 
 
+def test_networks_start_with_the_released_orthogonal_initialisation(robot):
+    from genbot.envs import EnvConfig, LocomotionEnv
+
+    env = LocomotionEnv(robot, EnvConfig(num_envs=16))
+    cfg = expert_config("cpu")
+    alg = make_runner(env, cfg, "cpu").alg
+    for mlp, output_gain in ((alg.actor.mlp, 0.01), (alg.critic.mlp, 1.0)):
+        linears = [m for m in mlp if isinstance(m, torch.nn.Linear)]
+        for layer, gain in zip(linears[1:], (2**0.5, 2**0.5, output_gain)):
+            w = layer.weight.detach()
+            assert torch.allclose(w @ w.T, gain**2 * torch.eye(w.shape[0]), atol=1e-4 * max(gain**2, 1))
+            assert not layer.bias.any()
+    actions = alg.actor(env.get_observations())
+    assert actions.abs().max() < 0.02  # the nominal pose, for every observation
+    default = make_runner(env, expert_config("cpu", orthogonal_init=False), "cpu").alg.actor
+    assert default(env.get_observations()).abs().max() > 0.05
+
+
 def test_resume_continues_from_the_last_checkpoint(robot, run, tmp_path):
     out = tmp_path / "resumed"
     shutil.copytree(run, out)
@@ -79,8 +97,23 @@ def test_evaluate_gives_finite_per_robot_numbers(robot, run):
     result = evaluate(ExpertPolicy(run), robot, "quadruped/8", num_envs=8)
     assert np.isfinite(result.mean_return) and 0 <= result.mean_return <= 60
     assert len(result.returns) == 8 and 1 <= result.mean_length <= 1000
+    assert len(result.pair_airborne) == 2 and all(0 <= share <= 1 for share in result.pair_airborne)
     with pytest.raises(GenbotError, match="joints"):
         evaluate(ExpertPolicy(run), import_robot("hexapod/8"), "hexapod/8", num_envs=2)
+
+
+class _Stand:
+    name = "stand"
+
+    def act(self, env):
+        return torch.zeros(env.num_envs, env.num_actions)
+
+
+def test_a_standing_robot_rarely_lifts_a_foot_pair(robot):
+    # Zero actions hold the nominal pose until pushes and randomised gains topple it (~150 steps).
+    result = evaluate(_Stand(), robot, "quadruped/8", num_envs=8)
+    assert result.mean_length > 50
+    assert max(result.pair_airborne) < 0.05
 
 
 def test_collect_reads_back_bit_exact_and_resumes(robot, run, tmp_path):

@@ -47,6 +47,9 @@ class ExpertConfig:
     random_initial_episode_length: bool = True
     """Stagger the envs' time-out clocks each time training starts or resumes (the released
     training's `init_at_random_ep_len=True`; the paper is silent). Evaluation never staggers."""
+    orthogonal_init: bool = True
+    """The released networks' initialisation (`train.orthogonal_init`; the paper is silent);
+    False keeps rsl-rl-lib's default PyTorch initialisation."""
     mixed_precision: bool | None = False
     """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`); None = where native."""
 

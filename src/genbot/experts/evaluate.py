@@ -28,6 +28,9 @@ class Evaluation:
     mean_length: float
     fall_fraction: float
     xy_tracking_error: float
+    pair_airborne: list[float]
+    """Per left/right foot pair, the share of steps with both feet in the air: a gait signature
+    (a trot keeps one foot of each pair down; a bound lifts a pair together, which T15 penalises)."""
     terms: dict[str, float]
     returns: list[float]
 
@@ -46,6 +49,8 @@ def evaluate(
     fell = torch.zeros(n, dtype=torch.bool)
     active = torch.ones(n, dtype=torch.bool)
     terms: dict[str, torch.Tensor] = {}
+    pairs = env.scene.foot_pairs
+    airborne = torch.zeros(len(pairs))
     for _ in range(env.max_episode_length):
         if max_speed is not None:
             env.commands.clamp_(-max_speed, max_speed)
@@ -59,6 +64,9 @@ def evaluate(
             if key.startswith("/reward/"):
                 terms[key[8:]] = terms.get(key[8:], 0.0) + float(value)
         fell |= done & ~extras["time_outs"].cpu() & active
+        running = active & ~done  # the envs that stepped on; a done env's contacts are already reset
+        air = ~env.last_contact.cpu()
+        airborne += torch.tensor([float((air[:, a] & air[:, b] & running).sum()) for a, b in pairs])
         active &= ~done
         if not active.any():
             break
@@ -66,5 +74,6 @@ def evaluate(
         robot=name, num_envs=n, mean_return=float(total.mean()), std_return=float(total.std()),
         mean_length=float(length.mean()), fall_fraction=float(fell.float().mean()),
         xy_tracking_error=float((error / length.clamp(min=1)).mean()),
+        pair_airborne=(airborne / max(float(length.sum()), 1.0)).tolist(),
         terms={k: v for k, v in terms.items()}, returns=total.tolist(),
     )

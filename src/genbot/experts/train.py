@@ -31,7 +31,24 @@ LATEST = "latest.pt"
 def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
     from rsl_rl.runners import OnPolicyRunner
 
-    return OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
+    runner = OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
+    if cfg.orthogonal_init:
+        orthogonal_init(runner.alg.actor.mlp, output_gain=0.01)
+        orthogonal_init(runner.alg.critic.mlp, output_gain=1.0)
+    return runner
+
+
+@torch.no_grad()
+def orthogonal_init(mlp: torch.nn.Module, output_gain: float) -> None:
+    """The released PPO's initialisation (facts 4), which rsl-rl-lib 5.5.1 does not apply: every
+    linear layer after the first orthogonal with gain sqrt(2), the output layer with `output_gain`,
+    biases zero. PyTorch's default gives the hidden layers weights about 2.5x smaller (std 0.026
+    and 0.036 against 0.063 and 0.088 for [512, 256, 128]); the 0.01 output gain starts the action
+    mean at ~0.002, the nominal pose, for every observation."""
+    linears = [m for m in mlp.modules() if isinstance(m, torch.nn.Linear)]
+    for i, layer in enumerate(linears[1:], start=1):
+        torch.nn.init.orthogonal_(layer.weight, gain=output_gain if i == len(linears) - 1 else 2**0.5)
+        torch.nn.init.zeros_(layer.bias)
 
 
 def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
