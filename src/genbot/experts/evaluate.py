@@ -50,7 +50,7 @@ def evaluate(
     active = torch.ones(n, dtype=torch.bool)
     terms: dict[str, torch.Tensor] = {}
     pairs = env.scene.foot_pairs
-    airborne = torch.zeros(len(pairs))
+    airborne, stepped_on = torch.zeros(len(pairs)), 0.0
     for _ in range(env.max_episode_length):
         if max_speed is not None:
             env.commands.clamp_(-max_speed, max_speed)
@@ -67,6 +67,7 @@ def evaluate(
         running = active & ~done  # the envs that stepped on; a done env's contacts are already reset
         air = ~env.last_contact.cpu()
         airborne += torch.tensor([float((air[:, a] & air[:, b] & running).sum()) for a, b in pairs])
+        stepped_on += float(running.sum())
         active &= ~done
         if not active.any():
             break
@@ -74,6 +75,6 @@ def evaluate(
         robot=name, num_envs=n, mean_return=float(total.mean()), std_return=float(total.std()),
         mean_length=float(length.mean()), fall_fraction=float(fell.float().mean()),
         xy_tracking_error=float((error / length.clamp(min=1)).mean()),
-        pair_airborne=(airborne / max(float(length.sum()), 1.0)).tolist(),
+        pair_airborne=(airborne / max(stepped_on, 1.0)).tolist(),
         terms={k: v for k, v in terms.items()}, returns=total.tolist(),
     )
