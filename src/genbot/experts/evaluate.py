@@ -49,8 +49,8 @@ def evaluate(
     fell = torch.zeros(n, dtype=torch.bool)
     active = torch.ones(n, dtype=torch.bool)
     terms: dict[str, torch.Tensor] = {}
-    pairs = env.scene.foot_pairs
-    airborne, stepped_on = torch.zeros(len(pairs)), 0.0
+    left, right = torch.tensor(env.scene.foot_pairs, dtype=torch.long).reshape(-1, 2).T
+    airborne, stepped_on = torch.zeros(len(left)), 0.0
     for _ in range(env.max_episode_length):
         if max_speed is not None:
             env.commands.clamp_(-max_speed, max_speed)
@@ -66,7 +66,7 @@ def evaluate(
         fell |= done & ~extras["time_outs"].cpu() & active
         running = active & ~done  # the envs that stepped on; a done env's contacts are already reset
         air = ~env.last_contact.cpu()
-        airborne += torch.tensor([float((air[:, a] & air[:, b] & running).sum()) for a, b in pairs])
+        airborne += (air[:, left] & air[:, right] & running[:, None]).sum(0)
         stepped_on += float(running.sum())
         active &= ~done
         if not active.any():
