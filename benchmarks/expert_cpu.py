@@ -11,6 +11,8 @@ precision, and with elliptic friction cones (the physics before GenBot switched 
 ones) instead of pyramidal (`--skip-throughput` leaves these two out).
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
 [--curriculum-step 0.07] [--skip-throughput]
+Screening variants (not the issue's protocol): --envs N, --max-steps S (stop at S env steps, so runs
+compare at equal samples) and --threads T with GENBOT_SIM_THREADS=T (two 1-thread runs side by side).
 """
 
 from __future__ import annotations
@@ -70,12 +72,17 @@ def main() -> None:
     parser.add_argument("--save-interval", type=int, default=150)
     parser.add_argument("--seed", type=int, default=None, help="training seed (default: the preset's)")
     parser.add_argument("--curriculum-step", type=float, default=None, help="curriculum step (default: the preset's)")
+    parser.add_argument("--envs", type=int, default=None, help="training envs (default: the preset's 512)")
+    parser.add_argument("--max-steps", type=float, default=None, help="also stop after this many env steps (screening runs)")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (set GENBOT_SIM_THREADS for the physics)")
     parser.add_argument("--skip-throughput", action="store_true", help="skip the float32 and elliptic-cone throughput baselines")
     args = parser.parse_args()
-    torch.set_num_threads(2)
+    torch.set_num_threads(args.threads)
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
-    cfg = expert_config("cpu", seed=args.seed, curriculum_step=args.curriculum_step, save_interval=args.save_interval, iterations={"quadruped": 100000, "hexapod": 100000, "humanoid": 100000})
+    cfg = expert_config("cpu", seed=args.seed, curriculum_step=args.curriculum_step, num_envs=args.envs, save_interval=args.save_interval)
+    max_iterations = 100000 if args.max_steps is None else int(args.max_steps // (cfg.num_envs * cfg.num_steps_per_env))
+    cfg = replace(cfg, iterations={name: max_iterations for name in cfg.iterations})
     curve = []
 
     def log(row: dict) -> None:

@@ -9,6 +9,7 @@ connects to an existing cluster (`ray.init(address=...)`); without it Ray starts
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -52,8 +53,9 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
     if training_complete(out):
         return {"robot": job.robot_id, "status": "skipped (done)", "seconds": 0.0, "out": str(out)}
     try:
-        if job.torch_threads:
+        if job.torch_threads:  # the physics gets the same share of the cores as torch, not all of them
             torch.set_num_threads(job.torch_threads)
+            os.environ["GENBOT_SIM_THREADS"] = str(job.torch_threads)
         cfg = expert_config(job.preset, **{**job.overrides, **({"num_envs": job.num_envs} if job.num_envs else {})})
         metrics = train_expert(
             import_robot(job.robot_id), out, cfg, iterations=job.iterations, backend=job.backend,
