@@ -11,13 +11,14 @@ precision, and with elliptic friction cones (the physics before GenBot switched 
 ones) instead of pyramidal (`--skip-throughput` leaves these two out).
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
 [--curriculum-step 0.07] [--skip-throughput]
-Screening variants (not the issue's protocol): --envs N, --max-steps S (stop at S env steps, so runs
+Screening variants (not the issue's protocol): --envs N, --set FIELD=JSON (any ExpertConfig field), --max-steps S (stop at S env steps, so runs
 compare at equal samples) and --threads T with GENBOT_SIM_THREADS=T (two 1-thread runs side by side).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shutil
 import statistics
@@ -29,7 +30,7 @@ from pathlib import Path
 import mujoco
 import torch
 
-from genbot.experts.config import expert_config
+from genbot.experts.config import ExpertConfig, expert_config
 from genbot.experts.evaluate import evaluate
 from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
@@ -64,6 +65,17 @@ def with_elliptic_cones(robot: RobotModel) -> RobotModel:
     return RobotModel.from_spec(spec, robot.description)
 
 
+def parse_override(item: str) -> tuple[str, object]:
+    name, sep, value = item.partition("=")
+    fields = {f.name for f in dataclasses.fields(ExpertConfig)}
+    if not sep or name not in fields:
+        raise SystemExit(f"--set {item}: expected FIELD=JSON with FIELD one of {', '.join(sorted(fields))}")
+    try:
+        return name, json.loads(value)
+    except json.JSONDecodeError:
+        raise SystemExit(f"--set {item}: the value is not JSON (e.g. 1, 0.5, true)") from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=60.0)
@@ -74,15 +86,17 @@ def main() -> None:
     parser.add_argument("--curriculum-step", type=float, default=None, help="curriculum step (default: the preset's)")
     parser.add_argument("--envs", type=int, default=None, help="training envs (default: the preset's 512)")
     parser.add_argument("--max-steps", type=float, default=None, help="also stop after this many env steps (screening runs)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="override an ExpertConfig field, e.g. num_mini_batches=1")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (set GENBOT_SIM_THREADS for the physics)")
     parser.add_argument("--skip-throughput", action="store_true", help="skip the float32 and elliptic-cone throughput baselines")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    shutil.rmtree(args.out, ignore_errors=True)
-    robot = import_robot(ROBOT)
-    cfg = expert_config("cpu", seed=args.seed, curriculum_step=args.curriculum_step, num_envs=args.envs, save_interval=args.save_interval)
+    cfg = expert_config("cpu", seed=args.seed, curriculum_step=args.curriculum_step, num_envs=args.envs, save_interval=args.save_interval,
+                        **dict(parse_override(item) for item in args.set))
     max_iterations = 100000 if args.max_steps is None else int(args.max_steps // (cfg.num_envs * cfg.num_steps_per_env))
     cfg = replace(cfg, iterations={name: max_iterations for name in cfg.iterations})
+    shutil.rmtree(args.out, ignore_errors=True)
+    robot = import_robot(ROBOT)
     curve = []
 
     def log(row: dict) -> None:

@@ -14,6 +14,7 @@ from typing import Any
 import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.envs.config import RandomizationConfig
 from genbot.envs.locomotion import xy_tracking_error
 from genbot.experts.policy import Policy
 from genbot.generate.robot import RobotModel
@@ -40,9 +41,11 @@ class Evaluation:
 
 def evaluate(
     policy: Policy, robot: RobotModel, name: str, num_envs: int = 256, backend: str = "cpu", device: str = "cpu",
-    seed: int = 1, max_speed: float | None = None,
+    seed: int = 1, max_speed: float | None = None, randomization: RandomizationConfig | None = None,
 ) -> Evaluation:
-    env = LocomotionEnv(robot, EnvConfig(num_envs=num_envs, backend=backend, device=device, seed=seed, fixed_curriculum=1.0))
+    """`randomization` replaces the paper's Table 1 ranges (diagnostics: which randomisation costs what)."""
+    env = LocomotionEnv(robot, EnvConfig(num_envs=num_envs, backend=backend, device=device, seed=seed, fixed_curriculum=1.0,
+                                         randomization=randomization or RandomizationConfig()))
     n = num_envs
     total, length = torch.zeros(n), torch.zeros(n)
     error = torch.zeros(n)
