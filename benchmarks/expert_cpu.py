@@ -11,8 +11,9 @@ precision, and with elliptic friction cones (the physics before GenBot switched 
 ones) instead of pyramidal (`--skip-throughput` leaves these two out).
 Run: .venv/bin/python benchmarks/expert_cpu.py [--minutes 60] [--out runs/bench_expert] [--seed 42]
 [--curriculum-step 0.07] [--skip-throughput]
-Screening variants (not the issue's protocol): --envs N, --set FIELD=JSON (any ExpertConfig field), --max-steps S (stop at S env steps, so runs
-compare at equal samples) and --threads T with GENBOT_SIM_THREADS=T (two 1-thread runs side by side).
+Screening variants (not the issue's protocol): --envs N, --set FIELD=JSON (any ExpertConfig
+field), --max-steps S (stop at S env steps, so runs compare at equal samples) and --threads T
+with GENBOT_SIM_THREADS=T (two 1-thread runs side by side).
 """
 
 from __future__ import annotations
