@@ -33,19 +33,12 @@ import torch
 
 from genbot.experts.config import ExpertConfig, expert_config
 from genbot.experts.evaluate import evaluate
-from genbot.experts.policy import ExpertPolicy
+from genbot.experts.policy import ExpertPolicy, NominalPosePolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
 from genbot.generate.robot import RobotModel
 
 ROBOT = "quadruped/8"
-
-
-class ZeroPolicy:
-    name = "zero"
-
-    def act(self, env):
-        return torch.zeros(env.num_envs, env.num_actions)
 
 
 def throughput(robot, cfg, iterations: int = 16) -> float:
@@ -117,7 +110,7 @@ def main() -> None:
         r = evaluate(ExpertPolicy(path), robot, ROBOT, num_envs=args.eval_envs)
         print(f"{it:9d} {it * steps_per_iter:10.3g} {r.mean_return:17.2f} {r.mean_length:7.0f} {r.fall_fraction:5.0%} {r.xy_tracking_error:7.3f} {pairs(r):>15s}", flush=True)
     final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
-    baseline = evaluate(ZeroPolicy(), robot, ROBOT, num_envs=args.eval_envs)
+    baseline = evaluate(NominalPosePolicy(), robot, ROBOT, num_envs=args.eval_envs)
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
     (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x); "

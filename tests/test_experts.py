@@ -14,7 +14,7 @@ from genbot.errors import GenbotError
 from genbot.experts.config import expert_config
 from genbot.experts.evaluate import evaluate
 from genbot.experts.fanout import run_experts
-from genbot.experts.policy import ExpertPolicy
+from genbot.experts.policy import ExpertPolicy, NominalPosePolicy
 from genbot.experts.train import load_checkpoint, make_runner, train_expert
 from genbot.generate.importer import import_robot
 
@@ -102,16 +102,9 @@ def test_evaluate_gives_finite_per_robot_numbers(robot, run):
         evaluate(ExpertPolicy(run), import_robot("hexapod/8"), "hexapod/8", num_envs=2)
 
 
-class _Stand:
-    name = "stand"
-
-    def act(self, env):
-        return torch.zeros(env.num_envs, env.num_actions)
-
-
 def test_a_standing_robot_rarely_lifts_a_foot_pair(robot):
     # Zero actions hold the nominal pose until pushes and randomised gains topple it (~150 steps).
-    result = evaluate(_Stand(), robot, "quadruped/8", num_envs=8)
+    result = evaluate(NominalPosePolicy(), robot, "quadruped/8", num_envs=8)
     assert result.mean_length > 50
     assert max(result.pair_airborne) < 0.05
 

@@ -25,6 +25,16 @@ class Policy(Protocol):
     def act(self, env: LocomotionEnv) -> torch.Tensor: ...
 
 
+class NominalPosePolicy:
+    """Always action 0, i.e. joint targets at the nominal pose: the do-nothing baseline a trained
+    policy is measured against."""
+
+    name = "nominal pose"
+
+    def act(self, env: LocomotionEnv) -> torch.Tensor:
+        return torch.zeros(env.num_envs, env.num_actions)
+
+
 def resolve_checkpoint(path: Path) -> Path:
     """A run folder means its latest checkpoint."""
     if path.is_dir():
