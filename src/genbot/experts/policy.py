@@ -32,7 +32,7 @@ class NominalPosePolicy:
     name = "nominal pose"
 
     def act(self, env: LocomotionEnv) -> torch.Tensor:
-        return torch.zeros(env.num_envs, env.num_actions)
+        return torch.zeros(env.num_envs, env.num_actions, device=env.device)
 
 
 def resolve_checkpoint(path: Path) -> Path:
