@@ -93,6 +93,32 @@ def test_bf16_update_only_where_native_and_recorded(robot, run, tmp_path):
         assert weights and all(w.dtype == torch.float32 and torch.isfinite(w).all() for w in weights)
 
 
+def test_bf16_rollout_and_update_see_the_same_policy(robot):
+    """Before any gradient step, the bf16 update must recompute the rollout's distribution exactly
+    (KL 0); a float32 rollout leaves a rounding-only KL behind."""
+    from genbot.envs import EnvConfig, LocomotionEnv
+    from genbot.experts.train import rollout
+
+    # The preset's networks, with outputs and a std like a trained expert's, so rounding shows.
+    small = dict(num_envs=16, num_steps_per_env=8, orthogonal_init=False, init_std=0.2)
+    kls = {}
+    for precision in (True, False):
+        cfg = expert_config("cpu", **small, mixed_precision=precision)
+        torch.manual_seed(0)
+        env = LocomotionEnv(robot, EnvConfig(num_envs=16, seed=3))
+        alg = make_runner(env, cfg, "cpu").alg
+        alg.train_mode()
+        rollout(alg, env, env.get_observations(), cfg, "cpu")
+        kl = []
+        for batch in alg.storage.mini_batch_generator(cfg.num_mini_batches, 1):
+            with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):  # the update's passes
+                alg.actor(batch.observations, stochastic_output=True)
+                params = alg.actor.output_distribution_params
+                kl.append(float(alg.actor.get_kl_divergence(batch.old_distribution_params, params).mean()))
+        kls[precision] = max(kl)
+    assert kls[True] == 0.0 and kls[False] > 0.0
+
+
 def test_evaluate_gives_finite_per_robot_numbers(robot, run):
     result = evaluate(ExpertPolicy(run), robot, "quadruped/8", num_envs=8)
     assert np.isfinite(result.mean_return) and 0 <= result.mean_return <= 60

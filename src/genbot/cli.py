@@ -155,7 +155,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     console = _console()
     console.print(f"training {args.robot} ({robot.description.robot_class}, {robot.description.num_joints} joints), preset {args.preset}: "
                   f"{cfg.num_envs} envs x {cfg.num_steps_per_env} steps x {total} iterations, "
-                  f"PPO update in {'bf16' if cfg.uses_mixed_precision(args.device) else 'fp32'} -> {out}")
+                  f"rollout and PPO update in {'bf16' if cfg.uses_mixed_precision(args.device) else 'fp32'} -> {out}")
     with _progress(console, "train") as progress:
         task = progress.add_task("iterations", total=total, status="")
 
@@ -445,7 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int)
     p.add_argument("--threads", type=int, help="torch threads")
     p.add_argument("--precision", choices=PRECISIONS,
-                   help="PPO update precision (default: the preset's; auto = bf16 where the hardware has it natively)")
+                   help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
     p.set_defaults(func=cmd_train_expert)
 

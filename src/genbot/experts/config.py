@@ -10,7 +10,8 @@ iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in 
 so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
 +0.01 the curriculum stays near 0.2 after an hour on 2 cores). One step serves every class; the
 humanoids' 4,000 iterations alone would give 0.11.
-Rollouts, advantages, parameters and optimiser state stay float32 either way.
+The rollout runs the networks in the update's precision, so PPO's ratios start at exactly 1.
+Env states, advantages, parameters and optimiser state stay float32 either way.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ class ExpertConfig:
     """The released networks' initialisation (`train.orthogonal_init`; the paper is silent);
     False keeps rsl-rl-lib's default PyTorch initialisation."""
     mixed_precision: bool | None = False
-    """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`); None = where native."""
+    """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`) and in the rollout's
+    network passes, so both see the same policy (`train.rollout_precision`); None = where native."""
 
     def iterations_for(self, robot_class: str) -> int:
         return self.iterations[robot_class]

@@ -51,6 +51,37 @@ def orthogonal_init(mlp: torch.nn.Module, output_gain: float) -> None:
         torch.nn.init.zeros_(layer.bias)
 
 
+def rollout_precision(cfg: ExpertConfig, device: str) -> torch.autocast:
+    """The precision the update recomputes the policy in, for the rollout's policy and value passes.
+
+    rsl-rl's bf16 update compares its log-probabilities with the ones stored at rollout; computed in
+    float32 there, they differ by bf16 rounding alone, which for a trained quadruped/8 expert (action
+    std 0.17) reads as a KL of 0.002 (a fifth of the 0.01 target) and importance ratios 6.7 % (rms)
+    off 1 before any gradient step. In the same precision the distributions agree exactly (bf16
+    matmuls give identical values at rollout and mini-batch sizes: KL 0, ratios within 0.7 % of 1).
+    Only the networks run under it, never the env.
+    """
+    return torch.autocast(torch.device(device).type, dtype=torch.bfloat16, enabled=cfg.uses_mixed_precision(device))
+
+
+def rollout(alg, env: LocomotionEnv, obs, cfg: ExpertConfig, device: str) -> tuple[Any, dict[str, list[float]]]:
+    """One PPO rollout into rsl-rl's storage (then its returns and advantages); gives the next
+    observations and the env's per-step logs."""
+    precision = rollout_precision(cfg, device)
+    logs: dict[str, list[float]] = {}
+    with torch.inference_mode():
+        for _ in range(cfg.num_steps_per_env):
+            with precision:
+                actions = alg.act(obs)
+            obs, rewards, dones, extras = env.step(actions)
+            alg.process_env_step(obs, rewards, dones, extras)
+            for key, value in extras["log"].items():
+                logs.setdefault(key, []).append(float(value))
+        with precision:
+            alg.compute_returns(obs)
+    return obs, logs
+
+
 def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
     state = runner.alg.save()
     state.update(iter=iteration, curriculum=env.curriculum.cpu(), infos=extra)
@@ -127,15 +158,7 @@ def train_expert(
                 save_checkpoint(latest, runner, env, it, info)
                 break
             t0 = time.perf_counter()
-            logs: dict[str, list[float]] = {}
-            with torch.inference_mode():
-                for _ in range(cfg.num_steps_per_env):
-                    actions = alg.act(obs)
-                    obs, rewards, dones, extras = env.step(actions)
-                    alg.process_env_step(obs, rewards, dones, extras)
-                    for key, value in extras["log"].items():
-                        logs.setdefault(key, []).append(float(value))
-                alg.compute_returns(obs)
+            obs, logs = rollout(alg, env, obs, cfg, device)
             t1 = time.perf_counter()
             losses = alg.update()
             t2 = time.perf_counter()
