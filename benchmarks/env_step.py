@@ -6,12 +6,16 @@ while the `mujoco.batch` physics calls inside it (`Batch.step(nstep=4)` on the s
 very same states) are timed on their own. The raw ceiling is envs x steps / physics seconds, the
 env figure envs x steps / total seconds, so the ratio is the share of the ceiling the env keeps.
 (A separate raw loop would simulate other states: fallen robots lying still are cheaper than
-robots being reset and falling.) Target: at least 0.70. Run: .venv/bin/python benchmarks/env_step.py
+robots being reset and falling.) Target: at least 0.70. Baseline: the same env with the floor in
+MuJoCo's broadphase instead of explicit floor pairs (`EnvConfig.floor_pairs=False`, bit-identical
+physics); the two alternate in rounds, so a noisy machine slows both alike, and the last column is
+the ratio of their median physics rates. Run: .venv/bin/python benchmarks/env_step.py
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import torch
@@ -34,32 +38,42 @@ def measure(env: LocomotionEnv, seconds: float) -> tuple[float, float]:
         physics[0] += time.perf_counter() - start
 
     sim.step = timed_step
-    actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
-    for _ in range(5):
-        env.step(actions.normal_(0.0, 0.5))
-    physics[0], count, start = 0.0, 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        env.step(actions.normal_(0.0, 0.5))
-        count += 1
-    total = time.perf_counter() - start
+    try:
+        actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+        for _ in range(5):
+            env.step(actions.normal_(0.0, 0.5))
+        physics[0], count, start = 0.0, 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            env.step(actions.normal_(0.0, 0.5))
+            count += 1
+        total = time.perf_counter() - start
+    finally:
+        sim.step = inner
     return count * env.num_envs / physics[0], count * env.num_envs / total
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--seconds", type=float, default=4.0, help="per configuration, split over the rounds")
+    parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--backend", default="cpu")
     parser.add_argument("--envs", type=int, nargs="*", default=list(ENV_COUNTS))
     args = parser.parse_args()
     print(f"torch threads {torch.get_num_threads()}, backend {args.backend}")
-    print(f"{'robot':14s} {'envs':>5s} {'raw steps/s':>12s} {'env steps/s':>12s} {'env/raw':>8s}")
+    print(f"{'robot':14s} {'envs':>5s} {'raw steps/s':>12s} {'env steps/s':>12s} {'env/raw':>8s} {'broadphase raw':>15s} {'pairs/broadphase':>17s}")
+    device = "cuda" if args.backend == "warp" and torch.cuda.is_available() else "cpu"
     for rid in ROBOTS:
         robot = import_robot(rid)
         for n in args.envs:
-            device = "cuda" if args.backend == "warp" and torch.cuda.is_available() else "cpu"
-            env = LocomotionEnv(robot, EnvConfig(num_envs=n, backend=args.backend, device=device, fixed_curriculum=1.0))
-            raw_rate, env_rate = measure(env, args.seconds)
-            print(f"{rid:14s} {n:5d} {raw_rate:12.0f} {env_rate:12.0f} {env_rate / raw_rate:8.2f}")
+            envs = {pairs: LocomotionEnv(robot, EnvConfig(num_envs=n, backend=args.backend, device=device, fixed_curriculum=1.0, floor_pairs=pairs))
+                    for pairs in (True, False)}
+            rates: dict[bool, list[tuple[float, float]]] = {True: [], False: []}
+            for _ in range(args.rounds):
+                for pairs, env in envs.items():
+                    rates[pairs].append(measure(env, args.seconds / args.rounds))
+            raw, env_rate = (statistics.median(r[i] for r in rates[True]) for i in (0, 1))
+            broadphase = statistics.median(r[0] for r in rates[False])
+            print(f"{rid:14s} {n:5d} {raw:12.0f} {env_rate:12.0f} {env_rate / raw:8.2f} {broadphase:15.0f} {raw / broadphase:17.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import platform
 import shutil
 import statistics
 import tempfile
@@ -31,7 +33,7 @@ from pathlib import Path
 import mujoco
 import torch
 
-from genbot.experts.config import ExpertConfig, expert_config
+from genbot.experts.config import ExpertConfig, expert_config, native_bf16
 from genbot.experts.evaluate import evaluate
 from genbot.experts.policy import ExpertPolicy, NominalPosePolicy
 from genbot.experts.train import train_expert
@@ -47,6 +49,17 @@ def throughput(robot, cfg, iterations: int = 16) -> float:
         rows: list[float] = []
         train_expert(robot, Path(tmp), cfg, iterations=iterations, on_iteration=lambda r: rows.append(r["/perf/steps_per_second"]))
     return statistics.median(rows[2:])
+
+
+def machine() -> str:
+    """The CPU the figures come from: they scale with it (an AMX CPU runs the bf16 update natively)."""
+    try:
+        info = dict(line.split(":", 1) for line in open("/proc/cpuinfo").read().split("\n\n")[0].splitlines() if ":" in line)
+        info = {k.strip(): v.strip() for k, v in info.items()}
+        model = f"{info['model name']} (family {info['cpu family']}, model {info['model']})"  # a VM may hide the name
+    except (OSError, KeyError):
+        model = platform.processor() or platform.machine()
+    return f"{model}, {os.cpu_count()} cores, native bf16 (AMX) {'yes' if native_bf16('cpu') else 'no'}, torch {torch.__version__}"
 
 
 def pairs(r) -> str:
@@ -91,6 +104,7 @@ def main() -> None:
     cfg = replace(cfg, iterations={name: max_iterations for name in cfg.iterations})
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
+    print(f"machine: {machine()}", flush=True)
     curve = []
 
     def log(row: dict) -> None:
@@ -112,7 +126,7 @@ def main() -> None:
     final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
     baseline = evaluate(NominalPosePolicy(), robot, ROBOT, num_envs=args.eval_envs)
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
-    (args.out / "benchmark.json").write_text(json.dumps({"curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
+    (args.out / "benchmark.json").write_text(json.dumps({"machine": machine(), "curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x); "
           f"share of steps with a foot pair airborne (front, hind): {pairs(final)}")
     if args.skip_throughput:

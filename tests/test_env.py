@@ -9,6 +9,8 @@ from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.envs import rewards
 from genbot.generate.importer import import_robot
 
+from conftest import ROBOTS, shared_file
+
 
 @pytest.fixture(scope="module")
 def robots():
@@ -146,6 +148,7 @@ def test_randomization_follows_the_curriculum(robots):
     # The robot's material U(0.05, 2.0) averaged with the ground's 1.0, as the paper's simulator does.
     assert friction.min() >= 0.525 and friction.max() <= 1.5 and friction.std() > 0.1
     assert (env.sim.param("geom_friction")[:, :, 0] == friction[:, None]).all()  # floor and robot agree
+    assert (env.sim.param("pair_friction")[:, :, :2] == friction[:, None, None]).all()  # and the floor's pairs
     damping = env.sim.param("geom_solref")[:, 0, 1]
     assert damping.min() >= 0.75 and damping.max() <= 1.0 and damping.std() > 0.03  # restitution e/2 in [0, 0.5]
     assert gravity.min() >= -10.81 and gravity.max() <= -8.81 and gravity.std() > 0.2
@@ -192,3 +195,20 @@ def test_rsl_rl_ppo_runs_on_the_env(robots, tmp_path):
     before = [p.detach().clone() for p in runner.alg.actor.parameters()]
     runner.learn(2)
     assert any(not torch.equal(a, b) for a, b in zip(before, runner.alg.actor.parameters()))
+
+
+@pytest.mark.parametrize("rid", ["quadruped/8", "humanoid/12", "unitree_go2.urdf"])
+def test_floor_pairs_simulate_exactly_what_the_broadphase_does(robots, rid):
+    """The scene's explicit floor pairs (and their randomised friction and restitution) reproduce
+    the broadphase's contacts bit for bit; self-colliding robots (the humanoid, the imported Go2,
+    whose geoms have no names) keep their self-collisions in the broadphase."""
+    robot = robots[rid] if "/" in rid else import_robot(str(shared_file(ROBOTS / rid)))
+    envs = [LocomotionEnv(robot, EnvConfig(num_envs=16, seed=5, fixed_curriculum=1.0, floor_pairs=p)) for p in (True, False)]
+    model = envs[0].scene.model
+    assert envs[1].scene.model.npair == 0 and len(set(model.pair_geom2)) == model.npair > 0  # one pair per robot geom
+    assert (model.geom_contype != 0).any() == (rid != "quadruped/8")
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(100):
+        actions = 0.5 * torch.randn(16, envs[0].num_actions, generator=gen)
+        (_, r0, d0, _), (_, r1, d1, _) = (env.step(actions) for env in envs)
+    assert torch.equal(envs[0].sim.qpos, envs[1].sim.qpos) and torch.equal(r0, r1) and torch.equal(d0, d1)

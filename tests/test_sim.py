@@ -24,6 +24,7 @@ def test_param_fields_are_per_env_on_both_backends(scene):
         gravity[1, 2] = -5.0
         assert gravity.shape == (3, 3) and sim.param("opt.gravity")[0, 2] == pytest.approx(-9.81)
         assert sim.param("body_mass").shape == (3, scene.model.nbody)
+        assert sim.param("pair_friction").shape == (3, scene.model.npair, 5) and scene.model.npair > 0  # the floor's pairs
 
 
 @pytest.mark.slow

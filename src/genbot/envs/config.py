@@ -57,6 +57,9 @@ class EnvConfig:
     humanoid_height_termination: float = 0.8  # x nominal trunk height
     high_gain_kp: float = 60.0  # software joint-limit layer (App. E.2)
     high_gain_kd: float = 1.0
+    floor_pairs: bool = True
+    """The floor's contacts as explicit geom pairs (scene.py: same physics, less time); False keeps
+    them in MuJoCo's broadphase, the baseline of benchmarks/env_step.py."""
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
 
     @property

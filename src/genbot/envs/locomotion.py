@@ -57,7 +57,7 @@ class LocomotionEnv(VecEnv):
         self.cfg = cfg
         self.device = torch.device(cfg.device)
         self.num_envs = cfg.num_envs
-        self.scene: Scene = build_scene(robot, self.device)
+        self.scene: Scene = build_scene(robot, self.device, cfg.floor_pairs)
         self.scene.model.opt.timestep = cfg.physics_dt
         self.robot_class = robot.description.robot_class
         self.sim = make_sim(self.scene.model, cfg.num_envs, cfg.backend, cfg.device)

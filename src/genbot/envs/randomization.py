@@ -7,7 +7,8 @@ the released code, whose evaluation envs began at c = 0 values).
 
 Friction and restitution are the robot's material, as in the paper's simulator (Isaac Lab), whose
 ground has friction 1 and restitution 0 and whose contacts take the *average* of the two materials
-(facts file 3.1). MuJoCo combines by maximum, so we write the averaged contact value into the geoms:
+(facts file 3.1). MuJoCo combines geoms by maximum, so we write the averaged contact value into the
+geoms and into the floor's explicit contact pairs (scene.py), which take it as is:
 friction (1 + f)/2 in [0.525, 1.5] at c = 1 (drawing f itself would put the robot on near-ice,
 0.05, that the paper never simulated), restitution e/2. MuJoCo has one sliding friction
 coefficient, so the static-friction range drives it. Contact restitution maps to the contact
@@ -79,9 +80,13 @@ class DomainRandomization:
         sim.param("dof_frictionloss")[ids[:, None], dofs] = frictionloss
         sim.param("dof_armature")[ids[:, None], dofs] = armature
         friction = (around_midpoint(cfg.static_friction, c, self._u(n)) + GROUND_FRICTION) / 2
-        sim.param("geom_friction")[ids, :, 0] = friction[:, None].to(sim.device, sim.qpos.dtype)
+        friction = friction[:, None].to(sim.device, sim.qpos.dtype)
         restitution = (from_low(cfg.restitution, c, self._u(n)) + GROUND_RESTITUTION) / 2
-        damping_ratio = 1.0 - 0.5 * restitution  # e = 0: critically damped contact
-        sim.param("geom_solref")[ids, :, 1] = damping_ratio[:, None].to(sim.device, sim.qpos.dtype)
+        damping_ratio = (1.0 - 0.5 * restitution)[:, None].to(sim.device, sim.qpos.dtype)  # e = 0: critically damped
+        sim.param("geom_friction")[ids, :, 0] = friction  # dynamic contacts (self-collisions) mix these
+        sim.param("geom_solref")[ids, :, 1] = damping_ratio
+        if sim.model.npair:  # the floor's contacts (scene.py) take their pair's values, both sliding directions
+            sim.param("pair_friction")[ids, :, :2] = friction[:, :, None]
+            sim.param("pair_solref")[ids, :, 1] = damping_ratio
         gravity = around_midpoint(cfg.gravity_z, c, self._u(n))
         sim.param("opt.gravity")[ids, 2] = gravity.to(sim.device, sim.qpos.dtype)

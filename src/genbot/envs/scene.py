@@ -4,8 +4,11 @@ From a RobotModel (generated or imported) we (1) turn each torque motor into a P
 (force = g*ctrl + b1*q + b2*qd, clamped to the joint's max torque), so the PD law runs at the
 physics rate inside MuJoCo with per-env gains for randomisation and the joint-limit layer;
 (2) add contact sensors (every robot body vs the floor, and the robot vs itself) that report the
-number of contacts and the net force, i.e. contact forces per body; and (3) precompute the
-constants the MDP uses.
+number of contacts and the net force, i.e. contact forces per body; (3) declare the floor's
+contacts as explicit geom pairs, so MuJoCo skips its broadphase for them (robot-robot contacts of
+self-colliding classes keep it): the same contacts with the same parameters, bit-identical
+trajectories, and 1.02-1.21x the physics steps/s of quadrupeds and hexapods (benchmarks/env_step.py);
+and (4) precompute the constants the MDP uses.
 """
 
 from __future__ import annotations
@@ -30,6 +33,29 @@ def _contact_sensor(spec: mujoco.MjSpec, name: str, obj: tuple, ref: tuple) -> N
         name=name, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=obj[0], objname=obj[1],
         reftype=ref[0], refname=ref[1], intprm=[_FOUND_FORCE, _NETFORCE, 1],
     )
+
+
+def _floor_contacts_as_pairs(spec: mujoco.MjSpec) -> None:
+    """Replace the world's (floor's) dynamic contacts with one explicit pair per robot geom it can
+    touch. Unspecified pair parameters are mixed from the two geoms at compile time exactly as for
+    dynamic contacts; pair_friction and pair_solref are then what domain randomisation writes.
+    Pairs name their geoms, so unnamed geoms (imported URDFs) get a name first."""
+    for i, geom in enumerate(spec.geoms):
+        if not geom.name:
+            geom.name = f"genbot_geom_{i}"
+    world = list(spec.worldbody.geoms)
+    robot = [g for g in spec.geoms if g.parent != spec.worldbody]
+
+    def collide(a, b) -> bool:
+        return bool(a.contype & b.conaffinity or b.contype & a.conaffinity)
+
+    for floor in world:
+        for geom in robot:
+            if collide(floor, geom):
+                spec.add_pair(geomname1=floor.name, geomname2=geom.name)
+    self_colliding = {id(g) for g in robot for h in robot if g is not h and collide(g, h)}
+    for geom in world + [g for g in robot if id(g) not in self_colliding]:
+        geom.contype, geom.conaffinity = 0, 0
 
 
 @dataclass
@@ -73,9 +99,12 @@ def _feet_y_distance(model: mujoco.MjModel, robot: RobotModel, feet: list[int], 
     return float(np.mean([abs(local[a, 1] - local[b, 1]) for a, b in pairs])) if pairs else 0.0
 
 
-def build_scene(robot: RobotModel, device: str | torch.device = "cpu") -> Scene:
+def build_scene(robot: RobotModel, device: str | torch.device = "cpu", floor_pairs: bool = True) -> Scene:
+    """`floor_pairs=False` keeps the floor in MuJoCo's broadphase (the benchmark's baseline)."""
     desc = robot.description
     spec = robot.spec.copy()
+    if floor_pairs:
+        _floor_contacts_as_pairs(spec)
     kp, kd = desc.kp, desc.kd
     for actuator, effort in zip(spec.actuators, desc.max_torque):
         actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED

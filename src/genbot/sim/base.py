@@ -21,6 +21,8 @@ PARAM_FIELDS: tuple[str, ...] = (
     "body_inertia",
     "geom_friction",
     "geom_solref",
+    "pair_friction",
+    "pair_solref",
     "dof_frictionloss",
     "dof_armature",
     "opt.gravity",
