@@ -54,7 +54,7 @@ def throughput(robot, cfg, iterations: int = 16) -> float:
 def machine() -> str:
     """The CPU the figures come from: they scale with it (an AMX CPU runs the bf16 update natively)."""
     try:
-        info = dict(line.split(":", 1) for line in open("/proc/cpuinfo").read().split("\n\n")[0].splitlines() if ":" in line)
+        info = dict(line.split(":", 1) for line in Path("/proc/cpuinfo").read_text().split("\n\n")[0].splitlines() if ":" in line)
         info = {k.strip(): v.strip() for k, v in info.items()}
         model = f"{info['model name']} (family {info['cpu family']}, model {info['model']})"  # a VM may hide the name
     except (OSError, KeyError):
@@ -104,7 +104,8 @@ def main() -> None:
     cfg = replace(cfg, iterations={name: max_iterations for name in cfg.iterations})
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
-    print(f"machine: {machine()}", flush=True)
+    host = machine()
+    print(f"machine: {host}", flush=True)
     curve = []
 
     def log(row: dict) -> None:
@@ -126,7 +127,7 @@ def main() -> None:
     final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
     baseline = evaluate(NominalPosePolicy(), robot, ROBOT, num_envs=args.eval_envs)
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
-    (args.out / "benchmark.json").write_text(json.dumps({"machine": machine(), "curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
+    (args.out / "benchmark.json").write_text(json.dumps({"machine": host, "curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x); "
           f"share of steps with a foot pair airborne (front, hind): {pairs(final)}")
     if args.skip_throughput:
