@@ -4,7 +4,8 @@ Issue 4 target: evaluation return >= 30 of 60 after 60 minutes on 2 cores, under
 protocol (curriculum 1, full randomisation, return until first termination or 1000 steps).
 Prints the learning curve (training return, curriculum, steps/s) and evaluates every saved
 checkpoint, so the curve has evaluation points, each with its gait signature: the share of steps
-with both feet of a left/right pair airborne, which T15 penalises. Baselines in the same run: a
+with both feet of a left/right pair airborne, which T15 penalises; the same share in training,
+over iterations 200-299, is printed as the gait's early signature. Baselines in the same run: a
 policy that always outputs zero (targets at the nominal pose) under the same protocol, and the
 training throughput of the preset with its PPO update in float32 instead of the preset's
 precision, and with elliptic friction cones (the physics before GenBot switched to pyramidal
@@ -41,6 +42,9 @@ from genbot.generate.importer import import_robot
 from genbot.generate.robot import RobotModel
 
 ROBOT = "quadruped/8"
+EARLY_GAIT = (200, 300)
+"""Iterations whose training gait the benchmark reports: the robot walks by then, at c of about 0.1,
+and a run's gait is already set (README: which gait a run takes)."""
 
 
 def throughput(robot, cfg, iterations: int = 16) -> float:
@@ -106,17 +110,24 @@ def main() -> None:
     robot = import_robot(ROBOT)
     host = machine()
     print(f"machine: {host}", flush=True)
-    curve = []
+    curve, early_gait = [], []
 
     def log(row: dict) -> None:
+        gait = statistics.mean(v for k, v in row.items() if k.startswith("/gait/pair_airborne_"))
+        if EARLY_GAIT[0] <= row["iteration"] < EARLY_GAIT[1]:
+            early_gait.append(gait)
         if row["iteration"] % 25 == 0:
             curve.append({k: row.get(k) for k in ("iteration", "/episode/return", "/env/curriculum", "/perf/steps_per_second", "/episode/length")})
+            curve[-1]["/gait/pair_airborne"] = gait
             print(json.dumps(curve[-1]), flush=True)
 
     start = time.time()
     metrics = train_expert(robot, args.out, cfg, robot_source=ROBOT, on_iteration=log, max_seconds=args.minutes * 60)
     print(f"trained {metrics['iterations']} iterations, {metrics['env_steps']:.3g} env steps in {time.time() - start:.0f} s "
           f"({metrics['env_steps'] / (time.time() - start):.0f} steps/s incl. PPO updates)")
+    if early_gait:
+        print(f"training share of steps with a foot pair airborne, iterations {EARLY_GAIT[0]}-{EARLY_GAIT[1] - 1}: "
+              f"{statistics.mean(early_gait):.3f} (the gait's early signature)")
     steps_per_iter = cfg.num_envs * cfg.num_steps_per_env
     print(f"{'iteration':>9s} {'env steps':>10s} {'eval return @c=1':>17s} {'length':>7s} {'fell':>5s} {'xy err':>7s} {'pairs airborne':>15s}")
     checkpoints = sorted((args.out / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
@@ -127,7 +138,9 @@ def main() -> None:
     final = evaluate(ExpertPolicy(args.out), robot, ROBOT, num_envs=args.eval_envs)
     baseline = evaluate(NominalPosePolicy(), robot, ROBOT, num_envs=args.eval_envs)
     print(f"baseline (zero actions) evaluation return {baseline.mean_return:.2f}")
-    (args.out / "benchmark.json").write_text(json.dumps({"machine": host, "curve": curve, "metrics": metrics, "final_eval": final.summary()}, indent=1))
+    summary = {"machine": host, "curve": curve, "metrics": metrics, "final_eval": final.summary(),
+               "early_gait": statistics.mean(early_gait) if early_gait else None}
+    (args.out / "benchmark.json").write_text(json.dumps(summary, indent=1))
     print(f"final evaluation return {final.mean_return:.2f} / 60 (target 30 -> {final.mean_return / 30:.2f}x); "
           f"share of steps with a foot pair airborne (front, hind): {pairs(final)}")
     if args.skip_throughput:

@@ -63,6 +63,19 @@ def test_reward_is_clipped_and_bounded_and_terms_logged(robots, rid, cap):
     assert logged == expected and {f"T{i}" for i in range(1, 19)} <= {k.split("_")[0] for k in logged}
 
 
+def test_gait_log_reads_the_foot_pairs_at_any_curriculum(robots):
+    env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=4, fixed_curriculum=0.0))
+    hold = torch.zeros(4, env.num_actions)  # the nominal standing pose
+    gait = lambda extras: [extras["log"][f"/gait/pair_airborne_{i}"] for i in range(2)]  # noqa: E731
+    for _ in range(5):
+        _, _, _, extras = env.step(hold)
+    assert gait(extras) == [0.0, 0.0]
+    env.sim.qpos[:, 2] += 0.5  # every robot half a metre up: both pairs in the air
+    _, _, _, extras = env.step(hold)
+    assert gait(extras) == [1.0, 1.0]
+    assert extras["log"]["/reward/T15_symmetry"] == 0.0  # c = 0 weighs T15 out; the gait log still sees it
+
+
 def test_presets_differ_as_documented():
     paper, released = rewards.coefficients("paper", "quadruped"), rewards.coefficients("released", "quadruped")
     assert paper["T10_joint_torque"] == 2.4e-4 and released["T10_joint_torque"] == 2.4e-3

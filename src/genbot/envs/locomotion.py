@@ -256,7 +256,7 @@ class LocomotionEnv(VecEnv):
         truncated = (self.episode_length_buf >= self.max_episode_length) & ~terminated
         dones = terminated | truncated
         done_ids = dones.nonzero().flatten()
-        extras = {"time_outs": truncated, "log": self._log(terms, done_ids, truncated, bad)}
+        extras = {"time_outs": truncated, "log": self._log(terms, done_ids, truncated, bad, s["contact"])}
         self.nonfinite_resets += int(bad.sum())
         self._update_curriculum(done_ids, truncated)
         self._reset(done_ids)
@@ -305,10 +305,13 @@ class LocomotionEnv(VecEnv):
             self.sim.qvel[sim_ids, 0:3] += kick.to(self.sim.device, self.sim.qvel.dtype)
         return bool(len(push))
 
-    def _log(self, terms, done_ids, truncated, bad) -> dict[str, float]:
+    def _log(self, terms, done_ids, truncated, bad, contact) -> dict[str, float]:
         for name, value in terms.items():
             self.episode_terms[name] += value
         log = {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}
+        if self.scene.foot_pairs:  # the gait, at any curriculum (T15's logged value is scaled by c)
+            shares = rewards.pairs_airborne(contact, self.scene.foot_pairs).float().mean(0)
+            log.update({f"/gait/pair_airborne_{i}": float(v) for i, v in enumerate(shares)})
         log["/env/curriculum"] = float(self.curriculum.mean())
         log["/env/nonfinite_resets"] = float(bad.sum())
         if len(done_ids):

@@ -119,9 +119,18 @@ def _pair_mean(s: StepState, fn: Callable[[int, int], torch.Tensor]) -> torch.Te
     return torch.stack([fn(a, b) for a, b in s.foot_pairs], 1).float().mean(1)
 
 
+def pairs_airborne(contact: torch.Tensor, foot_pairs: list[tuple[int, int]]) -> torch.Tensor:
+    """[N, P] bool: both feet of each left/right pair off the ground. T15 penalises it, and its share
+    of steps is the gait's signature (a trot keeps one foot of each pair down; a bound lifts a pair)."""
+    left, right = [a for a, _ in foot_pairs], [b for _, b in foot_pairs]
+    return ~contact[:, left] & ~contact[:, right]
+
+
 def symmetry(s):
     """Both feet of a left/right pair in the air at once."""
-    return -_pair_mean(s, lambda a, b: ~s.contact[:, a] & ~s.contact[:, b])
+    if not s.foot_pairs:
+        return torch.zeros(s.q.shape[0], device=s.q.device)
+    return -pairs_airborne(s.contact, s.foot_pairs).float().mean(1)
 
 
 def feet_y_distance(s):

@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.envs import EnvConfig, LocomotionEnv, rewards
 from genbot.envs.config import RandomizationConfig
 from genbot.envs.locomotion import xy_tracking_error
 from genbot.experts.policy import Policy
@@ -52,8 +52,7 @@ def evaluate(
     fell = torch.zeros(n, dtype=torch.bool)
     active = torch.ones(n, dtype=torch.bool)
     terms: dict[str, torch.Tensor] = {}
-    left, right = torch.tensor(env.scene.foot_pairs, dtype=torch.long).reshape(-1, 2).T
-    airborne, stepped_on = torch.zeros(len(left)), 0.0
+    airborne, stepped_on = torch.zeros(len(env.scene.foot_pairs)), 0.0
     for _ in range(env.max_episode_length):
         if max_speed is not None:
             env.commands.clamp_(-max_speed, max_speed)
@@ -68,8 +67,7 @@ def evaluate(
                 terms[key[8:]] = terms.get(key[8:], 0.0) + float(value)
         fell |= done & ~extras["time_outs"].cpu() & active
         running = active & ~done  # the envs that stepped on; a done env's contacts are already reset
-        air = ~env.last_contact.cpu()
-        airborne += (air[:, left] & air[:, right] & running[:, None]).sum(0)
+        airborne += (rewards.pairs_airborne(env.last_contact.cpu(), env.scene.foot_pairs) & running[:, None]).sum(0)
         stepped_on += float(running.sum())
         active &= ~done
         if not active.any():
