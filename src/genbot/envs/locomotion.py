@@ -239,6 +239,7 @@ class LocomotionEnv(VecEnv):
             q=s["q"], qd=s["qd"], qdd=(s["qd"] - self.last_qd) / self.dt, torque=s["torque"],
             action=self.actions, last_action=self.last_actions, last_last_action=self.last_last_actions,
             height=s["height"], first_contact=first_contact, last_air_time=last_air_time, contact=s["contact"],
+            airborne_pairs=rewards.pairs_airborne(s["contact"], self.scene.foot_pairs),
             feet_y=s["feet_y"], foot_force=s["foot_force"], self_contact=s["self_contact"],
             nominal=self.scene.nominal, soft_lower=self.scene.soft_lower, soft_upper=self.scene.soft_upper,
             max_velocity=self.scene.max_velocity, nominal_height=self.scene.nominal_height,
@@ -256,7 +257,7 @@ class LocomotionEnv(VecEnv):
         truncated = (self.episode_length_buf >= self.max_episode_length) & ~terminated
         dones = terminated | truncated
         done_ids = dones.nonzero().flatten()
-        extras = {"time_outs": truncated, "log": self._log(terms, done_ids, truncated, bad, s["contact"])}
+        extras = {"time_outs": truncated, "log": self._log(terms, done_ids, truncated, bad, step_state.airborne_pairs)}
         self.nonfinite_resets += int(bad.sum())
         self._update_curriculum(done_ids, truncated)
         self._reset(done_ids)
@@ -305,13 +306,12 @@ class LocomotionEnv(VecEnv):
             self.sim.qvel[sim_ids, 0:3] += kick.to(self.sim.device, self.sim.qvel.dtype)
         return bool(len(push))
 
-    def _log(self, terms, done_ids, truncated, bad, contact) -> dict[str, float]:
+    def _log(self, terms, done_ids, truncated, bad, airborne_pairs) -> dict[str, float]:
         for name, value in terms.items():
             self.episode_terms[name] += value
         log = {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}
-        if self.scene.foot_pairs:  # the gait, at any curriculum (T15's logged value is scaled by c)
-            shares = rewards.pairs_airborne(contact, self.scene.foot_pairs).float().mean(0)
-            log.update({f"/gait/pair_airborne_{i}": float(v) for i, v in enumerate(shares)})
+        shares = airborne_pairs.float().mean(0)  # the gait, at any curriculum (T15's logged value is scaled by c)
+        log.update({f"/gait/pair_airborne_{i}": float(v) for i, v in enumerate(shares)})
         log["/env/curriculum"] = float(self.curriculum.mean())
         log["/env/nonfinite_resets"] = float(bad.sum())
         if len(done_ids):

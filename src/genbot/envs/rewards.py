@@ -38,6 +38,7 @@ class StepState:
     first_contact: torch.Tensor  # [N, F] bool, touchdown this step
     last_air_time: torch.Tensor  # [N, F] s, duration of the swing that just ended
     contact: torch.Tensor  # [N, F] bool
+    airborne_pairs: torch.Tensor  # [N, P] bool, both feet of a left/right pair in the air (pairs_airborne)
     feet_y: torch.Tensor  # [N, F] lateral foot positions in the trunk frame
     foot_force: torch.Tensor  # [N, F] net contact force norm (N)
     self_contact: torch.Tensor  # [N] bool
@@ -127,10 +128,8 @@ def pairs_airborne(contact: torch.Tensor, foot_pairs: list[tuple[int, int]]) -> 
 
 
 def symmetry(s):
-    """Both feet of a left/right pair in the air at once."""
-    if not s.foot_pairs:
-        return torch.zeros(s.q.shape[0], device=s.q.device)
-    return -pairs_airborne(s.contact, s.foot_pairs).float().mean(1)
+    """Both feet of a left/right pair in the air at once (0 for a robot without pairs)."""
+    return -s.airborne_pairs.float().sum(1) / max(len(s.foot_pairs), 1)
 
 
 def feet_y_distance(s):
