@@ -7,6 +7,7 @@ import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.envs import rewards
+from genbot.errors import GenbotError
 from genbot.generate.importer import import_robot
 
 from conftest import ROBOTS, shared_file
@@ -74,6 +75,18 @@ def test_gait_log_reads_the_foot_pairs_at_any_curriculum(robots):
     _, _, _, extras = env.step(hold)
     assert gait(extras) == [1.0, 1.0]
     assert extras["log"]["/reward/T15_symmetry"] == 0.0  # c = 0 weighs T15 out; the gait log still sees it
+
+
+def test_a_full_weight_penalty_ignores_the_curriculum(robots):
+    cfg = EnvConfig(num_envs=4, fixed_curriculum=0.0, full_weight_penalties=("T15_symmetry",))
+    env = LocomotionEnv(robots["quadruped/8"], cfg)
+    hold = torch.zeros(4, env.num_actions)
+    env.sim.qpos[:, 2] += 0.5  # both foot pairs airborne in every env
+    _, _, _, extras = env.step(hold)
+    assert extras["log"]["/reward/T15_symmetry"] == pytest.approx(-0.5 * 0.02)  # full weight at c = 0
+    assert extras["log"]["/reward/T4_roll_pitch_velocity"] == 0.0  # every other penalty still scales with c
+    with pytest.raises(GenbotError, match="full-weight penalty 'T1_xy_tracking'"):
+        LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=2, full_weight_penalties=("T1_xy_tracking",)))
 
 
 def test_presets_differ_as_documented():

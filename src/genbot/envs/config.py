@@ -52,6 +52,9 @@ class EnvConfig:
     reward_overrides: dict[str, float] = field(default_factory=dict)
     curriculum_step: float = 0.01
     curriculum_tracking_threshold: float = 0.4  # m/s
+    full_weight_penalties: tuple[str, ...] = ()
+    """Penalty terms held at their full coefficient at every curriculum coefficient. The paper
+    scales every penalty by c; the `cpu` expert preset holds T15 (experts/config.py says why)."""
     fixed_curriculum: float | None = None
     """Evaluation/collection: every env at this coefficient (1.0 = the paper's protocol), no updates."""
     humanoid_height_termination: float = 0.8  # x nominal trunk height

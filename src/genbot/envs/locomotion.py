@@ -70,6 +70,7 @@ class LocomotionEnv(VecEnv):
         self._kp = torch.full((self.scene.num_joints,), robot.description.kp, device=self.device)
         self._kd = torch.full((self.scene.num_joints,), robot.description.kd, device=self.device)
         self.coefficients = rewards.coefficients(cfg.reward_preset, self.robot_class, cfg.reward_overrides)
+        self._unscaled_terms = rewards.unscaled_terms(tuple(cfg.full_weight_penalties))
         self.dt = cfg.control_dt
         zeros = lambda *s, **k: torch.zeros(*s, device=self.device, **k)  # noqa: E731
         self.episode_length_buf = zeros(n, dtype=torch.long)  # the time-out clock
@@ -276,7 +277,7 @@ class LocomotionEnv(VecEnv):
             if coef == 0.0:
                 continue
             value = coef * fn(s) * self.dt
-            if name not in rewards.TRACKING_TERMS:
+            if name not in self._unscaled_terms:
                 value = value * self.curriculum
             terms[name] = value
             total += value

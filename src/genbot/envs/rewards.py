@@ -173,7 +173,18 @@ TERMS: dict[str, Callable[[StepState], torch.Tensor]] = {
     "stand_still": stand_still,
 }
 TRACKING_TERMS = frozenset({"T1_xy_tracking", "T2_yaw_tracking"})
-"""Not scaled by the curriculum coefficient (every other term is)."""
+"""Not scaled by the curriculum coefficient (every other term is, unless held at full weight)."""
+
+
+def unscaled_terms(full_weight_penalties: tuple[str, ...] = ()) -> frozenset[str]:
+    """The terms the curriculum coefficient does not scale: tracking, plus the named penalties."""
+    from genbot.errors import GenbotError
+
+    for name in full_weight_penalties:
+        if name not in TERMS or name in TRACKING_TERMS:
+            penalties = ", ".join(t for t in TERMS if t not in TRACKING_TERMS)
+            raise GenbotError(f"full-weight penalty {name!r}: expected one of {penalties}")
+    return TRACKING_TERMS | frozenset(full_weight_penalties)
 
 _PAPER = {
     "T1_xy_tracking": 2.0, "T2_yaw_tracking": 1.0, "T3_z_velocity": 2.0, "T4_roll_pitch_velocity": 0.05,

@@ -10,6 +10,12 @@ iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in 
 so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
 +0.01 the curriculum stays near 0.2 after an hour on 2 cores). One step serves every class; the
 humanoids' 4,000 iterations alone would give 0.11.
+`cpu` also holds the symmetry penalty T15 at its full weight from the first iteration instead of
+scaling it with c (the paper scales every penalty). A run settles on its gait while c is about
+0.1, when T15 weighs a tenth: in 4 of 7 60-minute runs of the preset without this the front or hind
+pair took off together (a bound, 27.1-29.9 of 60) instead of trotting (32.2-34.0). At full weight
+the share of steps with a pair airborne at iterations 200-299 fell from 0.195-0.319 (six runs)
+to 0.120-0.210 (five), and seed 2, which bounded on this 2-core CPU, trotted (README).
 The rollout runs the networks in the update's precision, so PPO's ratios start at exactly 1.
 Env states, advantages, parameters and optimiser state stay float32 either way.
 """
@@ -44,6 +50,9 @@ class ExpertConfig:
     iterations: dict[str, int] = field(default_factory=lambda: {"quadruped": 17500, "hexapod": 17500, "humanoid": 42500})
     save_interval: int = 1000
     curriculum_step: float = 0.01
+    full_weight_penalties: tuple[str, ...] = ()
+    """Penalties the curriculum does not scale (EnvConfig.full_weight_penalties); the paper: none,
+    the `cpu` preset: T15."""
     seed: int = 42
     random_initial_episode_length: bool = True
     """Stagger the envs' time-out clocks each time training starts or resumes (the released
@@ -120,6 +129,7 @@ PRESETS: dict[str, ExpertConfig] = {
         iterations=_CPU_ITERATIONS,
         save_interval=100,
         curriculum_step=paced_curriculum_step(_CPU_ITERATIONS["quadruped"]),
+        full_weight_penalties=("T15_symmetry",),
         mixed_precision=None,
     ),
 }
