@@ -186,6 +186,7 @@ def unscaled_terms(full_weight_penalties: tuple[str, ...] = ()) -> frozenset[str
             raise GenbotError(f"full-weight penalty {name!r}: expected one of {penalties}")
     return TRACKING_TERMS | frozenset(full_weight_penalties)
 
+
 _PAPER = {
     "T1_xy_tracking": 2.0, "T2_yaw_tracking": 1.0, "T3_z_velocity": 2.0, "T4_roll_pitch_velocity": 0.05,
     "T5_roll_pitch_angle": 5.0, "T6_joint_nominal": 14.4, "T7_joint_position_limits": 120.0,
