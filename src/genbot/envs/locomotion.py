@@ -70,7 +70,7 @@ class LocomotionEnv(VecEnv):
         self._kp = torch.full((self.scene.num_joints,), robot.description.kp, device=self.device)
         self._kd = torch.full((self.scene.num_joints,), robot.description.kd, device=self.device)
         self.coefficients = rewards.coefficients(cfg.reward_preset, self.robot_class, cfg.reward_overrides)
-        self._unscaled_terms = rewards.unscaled_terms(tuple(cfg.full_weight_penalties))
+        self._unscaled_terms = rewards.unscaled_terms(cfg.full_weight_penalties)
         self.dt = cfg.control_dt
         zeros = lambda *s, **k: torch.zeros(*s, device=self.device, **k)  # noqa: E731
         self.episode_length_buf = zeros(n, dtype=torch.long)  # the time-out clock
