@@ -14,6 +14,8 @@ from typing import Callable
 
 import torch
 
+from genbot.errors import GenbotError
+
 TRACKING_SIGMA_SQ = 0.25
 AIR_TIME_TARGET = 0.5  # s
 LIMIT_FRACTION = 0.9  # soft position/velocity limits at 90 % of the range
@@ -178,8 +180,6 @@ TRACKING_TERMS = frozenset({"T1_xy_tracking", "T2_yaw_tracking"})
 
 def unscaled_terms(full_weight_penalties: tuple[str, ...] = ()) -> frozenset[str]:
     """The terms the curriculum coefficient does not scale: tracking, plus the named penalties."""
-    from genbot.errors import GenbotError
-
     for name in full_weight_penalties:
         if name not in TERMS or name in TRACKING_TERMS:
             penalties = ", ".join(t for t in TERMS if t not in TRACKING_TERMS)
@@ -215,8 +215,6 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
 
 
 def coefficients(preset: str, robot_class: str, overrides: dict[str, float] | None = None) -> dict[str, float]:
-    from genbot.errors import GenbotError
-
     if preset not in PRESETS:
         raise GenbotError(f"reward preset {preset!r}: expected one of {', '.join(PRESETS)}")
     coefs = dict(PRESETS[preset][robot_class])
