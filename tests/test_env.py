@@ -186,6 +186,26 @@ def test_randomization_follows_the_curriculum(robots):
     assert (env.commands.abs() <= 1).all()
 
 
+def test_critic_can_see_the_randomization_draws_the_sim_holds(robots):
+    plain = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=32, fixed_curriculum=1.0))
+    env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=32, fixed_curriculum=1.0, critic_randomization=True))
+    j = env.num_actions
+    for e in (plain, env):
+        e.step(torch.zeros(32, j))
+    obs, base = env.get_observations(), plain.get_observations()
+    assert torch.equal(obs["actor"], base["actor"]) and obs["critic"].shape[1] == base["critic"].shape[1] + 3 * j + 5
+    extra = obs["critic"][:, base["critic"].shape[1]:]
+    assert torch.equal(obs["critic"][:, : base["critic"].shape[1]], base["critic"])  # the paper's critic, then the draws
+    dr = env.dr
+    assert torch.allclose(extra[:, :j] + 1, dr.motor_strength * dr.p_factor)  # the gain the PD law applies
+    friction = env.sim.param("pair_friction")[:, 0, 0].float()
+    assert torch.allclose(extra[:, 3 * j] + 1, friction)  # the contact friction the floor pairs hold
+    gravity = env.sim.param("opt.gravity")[:, 2].float()
+    assert torch.allclose(extra[:, 3 * j + 3] - 9.81, gravity, atol=1e-5)
+    mass = env.sim.param("body_mass")[:, env.scene.trunk].float()
+    assert torch.allclose(extra[:, 3 * j + 2] * 2 + dr.base_mass, mass, atol=1e-4)
+
+
 def test_start_pose_scales_the_nominal_angles(robots):
     env = LocomotionEnv(robots["quadruped/8"], EnvConfig(num_envs=64, fixed_curriculum=1.0))
     nominal = env.scene.nominal

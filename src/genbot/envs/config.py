@@ -55,6 +55,11 @@ class EnvConfig:
     full_weight_penalties: tuple[str, ...] = ()
     """Penalty terms held at their full coefficient at every curriculum coefficient. The paper
     scales every penalty by c; the `cpu` expert preset holds T15 (experts/config.py says why)."""
+    critic_randomization: bool = False
+    """Append the env's domain-randomisation draws (actuator gain factors, joint offsets, friction,
+    restitution, added mass, gravity, action delay) to the critic's observation, an asymmetric
+    critic beyond the paper's (whose privileged part is state only). The actor never sees them.
+    No preset sets it: in a 60-minute benchmark screen it learned slower (README)."""
     fixed_curriculum: float | None = None
     """Evaluation/collection: every env at this coefficient (1.0 = the paper's protocol), no updates."""
     humanoid_height_termination: float = 0.8  # x nominal trunk height

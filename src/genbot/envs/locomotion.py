@@ -352,6 +352,8 @@ class LocomotionEnv(VecEnv):
             ],
             1,
         )
+        if self.cfg.critic_randomization:
+            critic = torch.cat([critic, self.dr.draws()], 1)
         return TensorDict({"actor": actor, "critic": critic}, batch_size=[n], device=self.device)
 
     @property

@@ -49,6 +49,8 @@ class DomainRandomization:
         self.motor_strength, self.p_factor, self.d_factor = ones.clone(), ones.clone(), ones.clone()
         self.joint_offset = torch.zeros(n, j, device=device)
         self.delayed = torch.zeros(n, dtype=torch.bool, device=device)
+        self.friction, self.restitution = torch.full((n,), GROUND_FRICTION, device=device), torch.zeros(n, device=device)
+        self.added_mass, self.gravity_z = torch.zeros(n, device=device), torch.full((n,), -9.81, device=device)
         model = scene.model
         self.base_mass = float(model.body_mass[scene.trunk])
         self.base_inertia = torch.as_tensor(model.body_inertia[scene.trunk], device=device)
@@ -70,7 +72,8 @@ class DomainRandomization:
 
         sim, scene = self.sim, self.scene
         ids = env_ids.to(sim.device)
-        mass = self.base_mass + around_midpoint(cfg.added_mass, c, self._u(n)).clamp(min=-0.5 * self.base_mass)
+        self.added_mass[env_ids] = around_midpoint(cfg.added_mass, c, self._u(n)).clamp(min=-0.5 * self.base_mass)
+        mass = self.base_mass + self.added_mass[env_ids]
         sim.param("body_mass")[ids, scene.trunk] = mass.to(sim.device, sim.qpos.dtype)
         ratio = (mass / self.base_mass)[:, None]
         sim.param("body_inertia")[ids, scene.trunk] = (self.base_inertia * ratio).to(sim.device, sim.qpos.dtype)
@@ -79,14 +82,25 @@ class DomainRandomization:
         armature = around_midpoint(cfg.joint_armature, cj, self._u(n, j)).to(sim.device, sim.qpos.dtype)
         sim.param("dof_frictionloss")[ids[:, None], dofs] = frictionloss
         sim.param("dof_armature")[ids[:, None], dofs] = armature
-        friction = (around_midpoint(cfg.static_friction, c, self._u(n)) + GROUND_FRICTION) / 2
-        friction = friction[:, None].to(sim.device, sim.qpos.dtype)
-        restitution = (from_low(cfg.restitution, c, self._u(n)) + GROUND_RESTITUTION) / 2
+        self.friction[env_ids] = (around_midpoint(cfg.static_friction, c, self._u(n)) + GROUND_FRICTION) / 2
+        friction = self.friction[env_ids, None].to(sim.device, sim.qpos.dtype)
+        self.restitution[env_ids] = (from_low(cfg.restitution, c, self._u(n)) + GROUND_RESTITUTION) / 2
+        restitution = self.restitution[env_ids]
         damping_ratio = (1.0 - 0.5 * restitution)[:, None].to(sim.device, sim.qpos.dtype)  # e = 0: critically damped
         sim.param("geom_friction")[ids, :, 0] = friction  # dynamic contacts (self-collisions) mix these
         sim.param("geom_solref")[ids, :, 1] = damping_ratio
         if sim.model.npair:  # the floor's contacts (scene.py) take their pair's values, both sliding directions
             sim.param("pair_friction")[ids, :, :2] = friction[:, :, None]
             sim.param("pair_solref")[ids, :, 1] = damping_ratio
-        gravity = around_midpoint(cfg.gravity_z, c, self._u(n))
-        sim.param("opt.gravity")[ids, 2] = gravity.to(sim.device, sim.qpos.dtype)
+        self.gravity_z[env_ids] = around_midpoint(cfg.gravity_z, c, self._u(n))
+        sim.param("opt.gravity")[ids, 2] = self.gravity_z[env_ids].to(sim.device, sim.qpos.dtype)
+
+    def draws(self) -> torch.Tensor:
+        """The current draws as one roughly unit-scaled row per env, [N, 3J + 5]: the critic's
+        privileged view (EnvConfig.critic_randomization). Gains enter as the factors the PD law
+        applies (motor strength times the P or D factor), centred on 1."""
+        per_env = torch.stack(
+            [self.friction - 1, 2 * self.restitution, self.added_mass / 2, self.gravity_z + 9.81, self.delayed.float()], 1
+        )
+        offset = self.joint_offset / max(abs(self.cfg.joint_offset[0]), abs(self.cfg.joint_offset[1]), 1e-6)
+        return torch.cat([self.motor_strength * self.p_factor - 1, self.motor_strength * self.d_factor - 1, offset, per_env], 1)

@@ -54,6 +54,8 @@ class ExpertConfig:
     full_weight_penalties: tuple[str, ...] = ()
     """Penalties the curriculum does not scale (EnvConfig.full_weight_penalties); the paper: none,
     the `cpu` preset: T15."""
+    critic_randomization: bool = False
+    """The critic also observes the domain-randomisation draws (EnvConfig.critic_randomization)."""
     seed: int = 42
     random_initial_episode_length: bool = True
     """Stagger the envs' time-out clocks each time training starts or resumes (the released

@@ -119,7 +119,7 @@ def train_expert(
     desc = robot.description
     total = iterations if iterations is not None else cfg.iterations_for(desc.robot_class)
     env_cfg = EnvConfig(num_envs=cfg.num_envs, backend=backend, device=device, seed=cfg.seed, curriculum_step=cfg.curriculum_step,
-                        full_weight_penalties=tuple(cfg.full_weight_penalties))
+                        full_weight_penalties=tuple(cfg.full_weight_penalties), critic_randomization=cfg.critic_randomization)
     latest = out / LATEST
     if latest.exists() and not resume:
         raise GenbotError(f"{out}: holds a training run already; pass --resume to continue it or choose another --out")
