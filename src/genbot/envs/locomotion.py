@@ -343,18 +343,15 @@ class LocomotionEnv(VecEnv):
         self.urma_joint_obs = torch.stack([joint_pos, joint_vel, prev_action], -1)  # o_j [N, J, 3]
         self.urma_general_obs = torch.cat([ang, self.commands, gravity], 1)  # varying part of o_g [N, 9]
         actor = torch.cat([joint_pos, joint_vel, prev_action, ang, self.commands, gravity], 1)
-        critic = torch.cat(
-            [
-                (s["q"] - scene.nominal) / Q_SCALE, s["qd"] / QD_SCALE, prev_action,
-                (s["ang_vel"] / ANG_VEL_SCALE).clamp(-1, 1), self.commands, s["gravity"],
-                s["contact"].float() * 2 - 1, (self.air_time / AIR_SCALE - 1).clamp(-1, 1),
-                (s["lin_vel"] / LIN_VEL_SCALE).clamp(-1, 1), (s["height"] - 1).clamp(-1, 1)[:, None],
-            ],
-            1,
-        )
+        critic_parts = [
+            (s["q"] - scene.nominal) / Q_SCALE, s["qd"] / QD_SCALE, prev_action,
+            (s["ang_vel"] / ANG_VEL_SCALE).clamp(-1, 1), self.commands, s["gravity"],
+            s["contact"].float() * 2 - 1, (self.air_time / AIR_SCALE - 1).clamp(-1, 1),
+            (s["lin_vel"] / LIN_VEL_SCALE).clamp(-1, 1), (s["height"] - 1).clamp(-1, 1)[:, None],
+        ]
         if self.cfg.critic_randomization:
-            critic = torch.cat([critic, self.dr.draws()], 1)
-        return TensorDict({"actor": actor, "critic": critic}, batch_size=[n], device=self.device)
+            critic_parts.append(self.dr.draws())
+        return TensorDict({"actor": actor, "critic": torch.cat(critic_parts, 1)}, batch_size=[n], device=self.device)
 
     @property
     def trunk_linear_velocity(self) -> torch.Tensor:
