@@ -15,6 +15,7 @@ the ratio of their median physics rates. Run: .venv/bin/python benchmarks/env_st
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 
@@ -58,7 +59,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--backend", default="cpu")
     parser.add_argument("--envs", type=int, nargs="*", default=list(ENV_COUNTS))
+    parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
+    results = []
     print(f"torch threads {torch.get_num_threads()}, backend {args.backend}")
     print(f"{'robot':14s} {'envs':>5s} {'raw steps/s':>12s} {'env steps/s':>12s} {'env/raw':>8s} {'broadphase raw':>15s} {'pairs/broadphase':>17s}")
     device = "cuda" if args.backend == "warp" and torch.cuda.is_available() else "cpu"
@@ -74,6 +77,12 @@ def main() -> None:
             raw, env_rate = (statistics.median(r[i] for r in rates[True]) for i in (0, 1))
             broadphase = statistics.median(r[0] for r in rates[False])
             print(f"{rid:14s} {n:5d} {raw:12.0f} {env_rate:12.0f} {env_rate / raw:8.2f} {broadphase:15.0f} {raw / broadphase:17.2f}", flush=True)
+            results.append({"robot": rid, "envs": n, "raw": raw, "env": env_rate, "broadphase_raw": broadphase})
+    if args.json:
+        import mujoco
+
+        with open(args.json, "w") as f:
+            json.dump({"mujoco": mujoco.__version__, "results": results}, f, indent=1)
 
 
 if __name__ == "__main__":

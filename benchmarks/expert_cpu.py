@@ -22,8 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import platform
 import shutil
 import statistics
 import tempfile
@@ -34,7 +32,8 @@ from pathlib import Path
 import mujoco
 import torch
 
-from genbot.experts.config import ExpertConfig, expert_config, native_bf16
+from genbot.experts.config import ExpertConfig, expert_config
+from genbot.host import machine_line
 from genbot.experts.evaluate import evaluate
 from genbot.experts.policy import ExpertPolicy, NominalPosePolicy
 from genbot.experts.train import train_expert
@@ -53,17 +52,6 @@ def throughput(robot, cfg, iterations: int = 16) -> float:
         rows: list[float] = []
         train_expert(robot, Path(tmp), cfg, iterations=iterations, on_iteration=lambda r: rows.append(r["/perf/steps_per_second"]))
     return statistics.median(rows[2:])
-
-
-def machine() -> str:
-    """The CPU the figures come from: they scale with it (an AMX CPU runs the bf16 update natively)."""
-    try:
-        info = dict(line.split(":", 1) for line in Path("/proc/cpuinfo").read_text().split("\n\n")[0].splitlines() if ":" in line)
-        info = {k.strip(): v.strip() for k, v in info.items()}
-        model = f"{info['model name']} (family {info['cpu family']}, model {info['model']})"  # a VM may hide the name
-    except (OSError, KeyError):
-        model = platform.processor() or platform.machine()
-    return f"{model}, {os.cpu_count()} cores, native bf16 (AMX) {'yes' if native_bf16('cpu') else 'no'}, torch {torch.__version__}"
 
 
 def pairs(r) -> str:
@@ -108,7 +96,7 @@ def main() -> None:
     cfg = replace(cfg, iterations={name: max_iterations for name in cfg.iterations})
     shutil.rmtree(args.out, ignore_errors=True)
     robot = import_robot(ROBOT)
-    host = machine()
+    host = machine_line()
     print(f"machine: {host}", flush=True)
     curve, early_gait = [], []
 

@@ -142,3 +142,26 @@ def test_latent_figures_are_written(study, tmp_path):
     assert len(paths) == 6 and all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
     data = np.load(tmp_path / "embeddings.npz")
     assert data["z_action"].shape == (6, 64) and data["action_latents_umap"].shape == (6, 2)
+
+
+def test_the_cpu_quadruped_draw_is_stratified_and_on_the_right_side_of_the_split():
+    from collections import Counter
+
+    from genbot.generate import splits
+    from genbot.generate.variants import enumerate_class
+    from genbot.study.plan import CPU_QUADRUPED_TEST, CPU_QUADRUPED_TRAIN
+
+    variants = enumerate_class("quadruped")
+    pool, test = set(splits.training_pool("quadruped")), set(splits.test_set("quadruped"))
+    assert set(CPU_QUADRUPED_TRAIN) <= pool and set(CPU_QUADRUPED_TEST) <= test
+    assert len(set(CPU_QUADRUPED_TRAIN)) == 36 and len(set(CPU_QUADRUPED_TEST)) == 24 and CPU_QUADRUPED_TEST[0] == 8
+    for draw in (CPU_QUADRUPED_TRAIN[:12], CPU_QUADRUPED_TRAIN[:24], CPU_QUADRUPED_TEST):
+        kneed = [variants[i] for i in draw if variants[i].knees > 0]
+        knees = Counter(v.knees for v in kneed)
+        limits = Counter(v.joint_limit.factor for v in kneed)
+        assert max(knees.values()) - min(knees.values()) <= 1 and set(knees) == {1, 2, 3}
+        assert abs(limits[0.6] - limits[0.2]) <= 1 and sum(variants[i].knees == 0 for i in draw) == 1
+        if draw is CPU_QUADRUPED_TEST:  # Table 8 holds only 5 unrestricted kneed quadrupeds: all are in
+            assert limits[1.0] == sum(variants[i].knees > 0 and variants[i].joint_limit.factor == 1.0 for i in test) == 5
+        else:
+            assert max(limits.values()) - min(limits.values()) <= 1

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+
+# OpenMP threads that spin at their barriers stall when another process holds a core: beside one
+# busy process a PPO iteration took 3.8x its idle time with libgomp's default, 1.7x with PASSIVE
+# (benchmarks/contention.py). Set before torch loads its OpenMP runtime; a user's own value wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable
@@ -169,10 +175,18 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     console.print(f"done: {json.dumps(metrics)}")
 
 
-def _policy(path: Path, device: str):
-    from genbot.policy.student import load_policy
+def _policy(spec: str, device: str):
+    """A policy from a zoo id (`zoo:expert/quadruped/0011`), a checkpoint, run folder or weights file."""
+    from genbot.zoo import load_policy
 
-    return load_policy(path, device)
+    return load_policy(spec, device)
+
+
+def _urma(spec: str):
+    from genbot.policy.student import URMAPolicy
+    from genbot.zoo import resolve
+
+    return URMAPolicy(resolve(spec))
 
 
 def cmd_evaluate(args: argparse.Namespace) -> None:
@@ -251,8 +265,6 @@ def cmd_experts(args: argparse.Namespace) -> None:
 
 
 def cmd_play(args: argparse.Namespace) -> None:
-    import os
-
     os.environ.setdefault("MUJOCO_GL", "egl")
     from genbot.experts.play import play
 
@@ -292,12 +304,36 @@ def cmd_distill(args: argparse.Namespace) -> None:
     console.print(f"best validation loss {metrics['best_val_loss']:.5f}; checkpoints in {args.out}")
 
 
+def cmd_distill_online(args: argparse.Namespace) -> None:
+    from genbot.distill.online import DaggerConfig, dagger
+    from genbot.policy.urma import URMA_PRESETS
+
+    policies = [_policy(spec, "cpu") for spec in args.experts]
+    names = []
+    for spec, policy in zip(args.experts, policies):
+        if not getattr(policy, "robot", None):
+            raise GenbotError(f"expert {spec}: does not name its robot (online distillation needs an expert run or zoo entry)")
+        names.append(policy.robot)
+    cfg = DaggerConfig(rounds=args.rounds, num_envs=args.envs, steps_per_round=args.steps_per_round, beta_rounds=args.beta_rounds,
+                       passes=args.passes, learning_rate=args.lr, eval_every=args.eval_every, seed=args.seed,
+                       model=URMA_PRESETS[args.model])
+    console = _console()
+    console.print(f"online distillation (DAgger) of {len(names)} experts, {cfg.rounds} rounds -> {args.out}")
+    with _progress(console, "dagger") as progress:
+        task = progress.add_task("rounds", total=cfg.rounds, status="")
+
+        def update(row: dict) -> None:
+            val = f"  val return {row['val_return']:.2f}" if "val_return" in row else ""
+            progress.update(task, completed=row["round"] + 1, status=f"beta {row['beta']:.2f} loss {row['loss']:.4f}{val}")
+
+        metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update)
+    console.print(f"best validation return {metrics['best_val_return']:.2f} in {metrics['wall_seconds']:.0f} s; student {args.out / 'best.pt'}")
+
+
 def cmd_export(args: argparse.Namespace) -> None:
     from genbot.policy.export import export_onnx
-    from genbot.policy.student import URMAPolicy
 
-    policy = URMAPolicy(args.policy)
-    print(f"onnx: {export_onnx(policy.model, args.onnx)}")
+    print(f"onnx: {export_onnx(_urma(args.policy).model, args.onnx)}")
 
 
 def cmd_study(args: argparse.Namespace) -> None:
@@ -337,9 +373,8 @@ def cmd_latents(args: argparse.Namespace) -> None:
     from genbot.analysis.latents import METHODS, analyse
     from genbot.generate.splits import select
     from genbot.generate.variants import parse_id
-    from genbot.policy.student import URMAPolicy
 
-    policy = URMAPolicy(args.policy)
+    policy = _urma(args.policy)
     refs = select(args.robots)
     ids = [r.id for r in refs]
     robots = [_robot(i) for i in ids]
@@ -397,6 +432,62 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
                   f"points: {out / 'study' / 'points.csv'}; ONNX policy: {onnx_path}; latents: {figures[0].parent}")
 
 
+def cmd_zoo_list(args: argparse.Namespace) -> None:
+    from rich.table import Table
+
+    from genbot.zoo import entries
+
+    rows = entries(args.zoo)
+    if args.json:
+        print(json.dumps([{"id": e.id, **{k: v for k, v in e.data.items() if k != "config"}} for e in rows], indent=1))
+        return
+    table = Table(title=f"zoo {args.zoo}: {len(rows)} entries")
+    for col in ("id", "robot(s)", "return (paper protocol)", "fell", "iterations", "env steps", "dtype"):
+        table.add_column(col)
+    for e in rows:
+        ev = e.data.get("evaluation") or {}
+        score = f"{ev['mean_return']:.2f} +- {ev['stderr']:.2f}" if "mean_return" in ev else ""
+        fell = f"{ev['fall_fraction']:.0%}" if "fall_fraction" in ev else ""
+        robots = e.data["robot"] if e.kind == "expert" else f"{len(e.data['robots'])} robots"
+        steps = f"{e.data['env_steps']:.3g}" if "env_steps" in e.data else ""
+        table.add_row(e.id, robots, score, fell, str(e.data.get("iterations", "")), steps, e.data.get("dtype", ""))
+    _console().print(table)
+
+
+def cmd_zoo_show(args: argparse.Namespace) -> None:
+    from genbot.zoo import get
+
+    print(json.dumps(get(args.id, args.zoo).data, indent=1))
+
+
+def cmd_zoo_verify(args: argparse.Namespace) -> None:
+    from genbot.zoo import verify
+
+    results = verify(args.zoo)
+    for entry_id, status in results:
+        print(f"{entry_id}: {status}")
+    bad = [r for r in results if r[1] != "ok"]
+    if bad:
+        raise GenbotError(f"zoo {args.zoo}: {len(bad)} of {len(results)} entries failed verification ({bad[0][0]}: {bad[0][1]})")
+    print(f"zoo {args.zoo}: all {len(results)} entries ok")
+
+
+def cmd_zoo_add_expert(args: argparse.Namespace) -> None:
+    from genbot.zoo import add_expert
+
+    for run in args.runs:
+        e = add_expert(run, args.zoo, dtype=args.dtype, replace=args.replace)
+        ev = e.data["evaluation"]
+        print(f"{e.id}: {ev['mean_return']:.2f} +- {ev['stderr']:.2f} ({ev['fall_fraction']:.0%} fell) -> {e.folder}")
+
+
+def cmd_zoo_add_student(args: argparse.Namespace) -> None:
+    from genbot.zoo import add_student
+
+    e = add_student(args.run, args.name, args.zoo, dtype=args.dtype, replace=args.replace)
+    print(f"{e.id}: {len(e.data['robots'])} training robots -> {e.folder}")
+
+
 def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
     p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
     p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
@@ -450,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train_expert)
 
     p = sub.add_parser("evaluate", help="the paper's evaluation protocol for a policy on robots")
-    p.add_argument("policy", type=Path, help="expert checkpoint (.pt) or run folder")
+    p.add_argument("policy", help="zoo id (zoo:expert/quadruped/0011), checkpoint, run folder or weights file")
     p.add_argument("robots", nargs="+")
     p.add_argument("--json", type=Path, help="write the results here")
     p.add_argument("--seed", type=int, default=1)
@@ -458,7 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("collect", help="roll out an expert and write its demonstrations (HDF5)")
-    p.add_argument("expert", type=Path, help="expert checkpoint or run folder")
+    p.add_argument("expert", help="zoo id, expert checkpoint, run folder or actor file")
     p.add_argument("--robot", help="robot (default: the one the expert was trained on)")
     p.add_argument("--steps", type=int, default=600)
     p.add_argument("--out", type=Path, help="file (default runs/demos/<robot>.h5)")
@@ -499,8 +590,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu")
     p.set_defaults(func=cmd_distill)
 
+    p = sub.add_parser("distill-online", help="distil experts into one URMA by DAgger (the student drives, experts label)")
+    p.add_argument("experts", nargs="+", help="zoo ids or expert run folders, one per training robot")
+    p.add_argument("--out", type=Path, default=Path("runs/urma_online"))
+    p.add_argument("--rounds", type=int, default=30)
+    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--steps-per-round", type=int, default=50)
+    p.add_argument("--beta-rounds", type=int, default=4, help="rounds over which the expert's share of driving falls to 0")
+    p.add_argument("--passes", type=float, default=4.0, help="gradient samples per round / new samples")
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--eval-every", type=int, default=5)
+    p.add_argument("--model", default="paper", choices=("paper", "cpu", "tiny"), help="student size (genbot.policy.urma.URMA_PRESETS)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_distill_online)
+
     p = sub.add_parser("export", help="export a URMA checkpoint to ONNX (any joint count)")
-    p.add_argument("policy", type=Path, help="URMA checkpoint or run folder")
+    p.add_argument("policy", help="zoo id, URMA checkpoint, run folder or weights file")
     p.add_argument("--onnx", type=Path, required=True)
     p.set_defaults(func=cmd_export)
 
@@ -512,7 +617,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")
-    p.add_argument("policy", type=Path)
+    p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("--robot", required=True, help="URDF, MJCF or CLASS/INDEX")
     p.add_argument("--feet", help="comma-separated foot links")
     p.add_argument("--max-speed", type=float, help="cap on every velocity command component (paper: Go2 0.8, H1 0.5)")
@@ -523,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_transfer)
 
     p = sub.add_parser("latents", help="t-SNE/PCA/UMAP of a URMA's action and joint-description latents")
-    p.add_argument("policy", type=Path)
+    p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("--robots", default="all", help="selection (default: all 1,012 robots)")
     p.add_argument("--out", type=Path, default=Path("runs/latents"))
     p.add_argument("--methods", help="comma-separated subset of tsne,pca,umap")
@@ -543,8 +648,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/pipeline"))
     p.set_defaults(func=cmd_pipeline)
 
+    p = sub.add_parser("zoo", help="the model zoo: pretrained experts and students kept in the repository")
+    zoo = p.add_subparsers(dest="zoo_command", required=True)
+    from genbot.zoo.store import default_root
+
+    def zoo_parser(name: str, help: str) -> argparse.ArgumentParser:
+        q = zoo.add_parser(name, help=help)
+        q.add_argument("--zoo", type=Path, default=default_root(), help="zoo folder (default: $GENBOT_ZOO or the repository's zoo/)")
+        return q
+
+    q = zoo_parser("list", "every entry with its return under the paper's protocol")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_zoo_list)
+    q = zoo_parser("show", "one entry's manifest (config, evaluation, hashes)")
+    q.add_argument("id", help="e.g. expert/quadruped/0011 or zoo:expert/quadruped/0011")
+    q.set_defaults(func=cmd_zoo_show)
+    q = zoo_parser("verify", "check every file's sha256 and that each entry loads and fits its robots")
+    q.set_defaults(func=cmd_zoo_verify)
+    q = zoo_parser("add-expert", "store finished expert runs (actor as safetensors, evaluated from the stored file)")
+    q.add_argument("runs", nargs="+", type=Path, help="expert run folders")
+    q.add_argument("--dtype", default="float16", choices=("float16", "float32"))
+    q.add_argument("--replace", action="store_true", help="overwrite an existing entry")
+    q.set_defaults(func=cmd_zoo_add_expert)
+    q = zoo_parser("add-student", "store a distilled student (safetensors + ONNX)")
+    q.add_argument("run", type=Path, help="distillation folder (with best.pt)")
+    q.add_argument("--name", required=True, help="entry name, e.g. quadruped-24")
+    q.add_argument("--dtype", default="float16", choices=("float16", "float32"))
+    q.add_argument("--replace", action="store_true")
+    q.set_defaults(func=cmd_zoo_add_student)
+
     p = sub.add_parser("play", help="render a policy rollout to MP4 (headless: MUJOCO_GL=egl)")
-    p.add_argument("policy", type=Path)
+    p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("robot")
     p.add_argument("--video", type=Path, required=True)
     p.add_argument("--steps", type=int, default=500)

@@ -50,6 +50,7 @@ def atomic_dir(path: Path) -> Iterator[Path]:
     """Yield a temporary sibling folder; on success it replaces `path` whole, on error it vanishes."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    os.chmod(tmp, 0o755)  # mkdtemp creates 0700; outputs are ordinary folders
     try:
         yield tmp
         if path.exists():
@@ -79,3 +80,21 @@ def read_json(path: Path, what: str = "file") -> Any:
         raise GenbotError(f"{what} {path}: not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise GenbotError(f"{what} {path}: not valid JSON ({e})") from None
+
+
+def read_safetensors(path: Path, with_tensors: bool = True, what: str = "policy") -> tuple[dict[str, Any], dict[str, Any]]:
+    """A safetensors file's tensors (empty unless `with_tensors`) and its `genbot` JSON metadata.
+
+    safetensors holds no code, so a crafted file can at worst be refused here, with one line.
+    """
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = json.loads((f.metadata() or {}).get("genbot", "{}"))
+            tensors = {k: f.get_tensor(k) for k in f.keys()} if with_tensors else {}
+    except (SafetensorError, OSError, ValueError) as e:
+        raise GenbotError(f"{what} {path}: not a readable safetensors file ({e})") from None
+    if not isinstance(meta, dict):
+        raise GenbotError(f"{what} {path}: its metadata is not a JSON object")
+    return tensors, meta

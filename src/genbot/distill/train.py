@@ -116,7 +116,7 @@ def distill(
     if latest.exists() and not resume:
         raise GenbotError(f"{out}: holds a distillation run already; pass --resume to continue it or choose another --out")
     if resume and latest.exists():
-        state = torch.load(latest, map_location=device, weights_only=False)
+        state = torch.load(latest, map_location=device, weights_only=True)
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])

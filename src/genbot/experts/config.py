@@ -27,10 +27,13 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from genbot.errors import GenbotError
+from genbot.host import native_bf16
 
 
 @dataclass(frozen=True)
 class ExpertConfig:
+    preset: str = "custom"
+    """The preset this config started from (`expert_config` sets it); its own fields say what was changed."""
     num_envs: int = 4096
     num_steps_per_env: int = 24
     num_learning_epochs: int = 5
@@ -125,8 +128,9 @@ def paced_curriculum_step(iterations: int, paper: ExpertConfig = ExpertConfig(),
 _CPU_ITERATIONS = {"quadruped": 2500, "hexapod": 2500, "humanoid": 4000}
 
 PRESETS: dict[str, ExpertConfig] = {
-    "paper": ExpertConfig(),
+    "paper": ExpertConfig(preset="paper"),
     "cpu": ExpertConfig(
+        preset="cpu",
         num_envs=512,
         obs_normalization=True,
         iterations=_CPU_ITERATIONS,
@@ -140,16 +144,6 @@ PRESETS: dict[str, ExpertConfig] = {
 
 PRECISIONS: dict[str, bool | None] = {"auto": None, "bf16": True, "fp32": False}
 """`--precision` names for ExpertConfig.mixed_precision."""
-
-
-def native_bf16(device: str) -> bool:
-    """Whether `device` multiplies bfloat16 matrices natively (CPU AMX tiles, or a CUDA GPU with bf16);
-    elsewhere bf16 autocast is emulated and slower than float32."""
-    import torch
-
-    if torch.device(device).type == "cuda":
-        return torch.cuda.is_bf16_supported()
-    return bool(torch.cpu._is_amx_tile_supported())
 
 
 def expert_config(preset: str, **overrides: Any) -> ExpertConfig:

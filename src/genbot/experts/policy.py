@@ -1,22 +1,28 @@
 """Policies the evaluation, collection and playback code can run: anything with `act(env)`.
 
 `ExpertPolicy` loads an rsl-rl actor from a GenBot expert checkpoint (which carries its own
-network config) and acts deterministically on the env's actor observations, with the action
-mean clipped to +-10 (Table 3). The URMA student will implement the same `act(env)`.
+network config) or from the actor file the zoo stores (`export_actor`: the actor's weights and its
+observation normaliser in safetensors, the network config as JSON metadata; no optimiser state,
+no pickle), and acts deterministically on the env's actor observations, with the action mean
+clipped to +-10 (Table 3). The URMA student implements the same `act(env)`.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 
 from genbot.envs import LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.train import LATEST, load_checkpoint
+from genbot.io import read_safetensors
 
 ACTION_MEAN_CLIP = 10.0
+ACTOR_FORMAT = "genbot-expert-actor/1"
+"""The `format` key of an actor file's metadata; a file without it is not an expert actor."""
 
 
 class Policy(Protocol):
@@ -44,26 +50,65 @@ def resolve_checkpoint(path: Path) -> Path:
     return path
 
 
+def read_actor_file(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """An actor file's tensors and metadata; one error line if it is not one (truncated, foreign)."""
+    weights, meta = read_safetensors(path)
+    if meta.get("format") != ACTOR_FORMAT:
+        raise GenbotError(f"policy {path}: not a GenBot expert actor (metadata format {meta.get('format')!r}, expected {ACTOR_FORMAT})")
+    return weights, meta
+
+
+def export_actor(checkpoint: Path, out: Path, dtype: torch.dtype = torch.float16) -> dict[str, Any]:
+    """Write a checkpoint's actor (weights and observation normaliser) as safetensors; give its metadata."""
+    from safetensors.torch import save
+
+    from genbot.io import atomic_write_bytes
+
+    path = resolve_checkpoint(Path(checkpoint))
+    state = load_checkpoint(path)
+    infos = _expert_infos(state, path)
+    weights = {k: (v.to(dtype) if v.is_floating_point() else v).contiguous() for k, v in state["actor_state_dict"].items()}
+    meta = {"format": ACTOR_FORMAT, "robot": infos.get("robot"), "num_joints": int(infos["num_joints"]),
+            "actor": infos["train_cfg"]["actor"], "iteration": int(state.get("iter", -1)) + 1, "dtype": str(dtype).removeprefix("torch.")}
+    atomic_write_bytes(out, save(weights, metadata={"genbot": json.dumps(meta)}))
+    return meta
+
+
+def _expert_infos(state: Any, path: Path) -> dict[str, Any]:
+    infos = state.get("infos") if isinstance(state, dict) else None
+    if not isinstance(infos, dict) or "train_cfg" not in infos or "actor_state_dict" not in state:
+        raise GenbotError(f"policy {path}: not a GenBot expert checkpoint (no train_cfg/actor weights)")
+    return infos
+
+
 class ExpertPolicy:
+    """An expert from a training checkpoint (`.pt`, a run folder) or a zoo actor file (`.safetensors`)."""
+
     def __init__(self, path: Path, device: str = "cpu") -> None:
         from rsl_rl.models import MLPModel
         from tensordict import TensorDict
 
-        path = resolve_checkpoint(Path(path))
-        state = load_checkpoint(path, device)
-        infos = state.get("infos") or {}
-        if "train_cfg" not in infos or "actor_state_dict" not in state:
-            raise GenbotError(f"policy {path}: not a GenBot expert checkpoint (no train_cfg/actor weights)")
-        self.name = str(path)
-        self.num_joints = int(infos["num_joints"])
-        self.robot = infos.get("robot")
-        actor_cfg = dict(infos["train_cfg"]["actor"])
-        actor_cfg.pop("class_name")
-        weights = state["actor_state_dict"]
-        first = next(v for k, v in weights.items() if k.endswith("weight"))
-        dummy = TensorDict({"actor": torch.zeros(1, first.shape[1])}, batch_size=[1])
+        path = Path(path)
+        if path.suffix == ".safetensors":
+            weights, meta = read_actor_file(path)
+            num_joints, robot, actor_cfg = int(meta["num_joints"]), meta.get("robot"), dict(meta["actor"])
+        else:
+            path = resolve_checkpoint(path)
+            state = load_checkpoint(path, device)
+            infos = _expert_infos(state, path)
+            num_joints, robot, actor_cfg = int(infos["num_joints"]), infos.get("robot"), dict(infos["train_cfg"]["actor"])
+            weights = state["actor_state_dict"]
+        self.name, self.num_joints, self.robot = str(path), num_joints, robot
+        actor_cfg.pop("class_name", None)
+        weights = {k: v.float() if v.is_floating_point() else v for k, v in weights.items()}
+        first = next(v for k, v in weights.items() if k.startswith("mlp.") and k.endswith("weight"))
+        self.num_obs = int(first.shape[1])
+        dummy = TensorDict({"actor": torch.zeros(1, self.num_obs)}, batch_size=[1])
         self.model = MLPModel(dummy, {"actor": ["actor"]}, "actor", self.num_joints, **actor_cfg).to(device)
-        self.model.load_state_dict(weights)
+        try:
+            self.model.load_state_dict(weights)
+        except RuntimeError as e:
+            raise GenbotError(f"policy {path}: weights do not fit the network its config describes ({str(e).splitlines()[0]})") from None
         self.model.eval()
         self.device = device
 

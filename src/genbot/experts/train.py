@@ -23,6 +23,7 @@ from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
+from genbot.host import machine_line, project_commit
 from genbot.io import atomic_torch_save, atomic_write_json, read_json
 
 LATEST = "latest.pt"
@@ -90,7 +91,7 @@ def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extr
 
 def load_checkpoint(path: Path, map_location: str = "cpu") -> dict[str, Any]:
     try:
-        return torch.load(path, map_location=map_location, weights_only=False)
+        return torch.load(path, map_location=map_location, weights_only=True)
     except FileNotFoundError:
         raise GenbotError(f"checkpoint {path}: not found") from None
     except Exception as e:
@@ -139,7 +140,7 @@ def train_expert(
         out / "config.json",
         {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
          "env": {k: v for k, v in asdict(env_cfg).items() if k != "randomization"}, "iterations": total,
-         "backend": backend, "device": device},
+         "backend": backend, "device": device, "machine": machine_line(), "commit": project_commit()},
     )
     writer = SummaryWriter(str(out / "tb"), purge_step=start)
     alg = runner.alg

@@ -49,6 +49,16 @@ class URMAConfig:
         return asdict(self)
 
 
+URMA_PRESETS: dict[str, URMAConfig] = {
+    "paper": URMAConfig(),
+    "cpu": URMAConfig(mask_dim=64, general_latent_dim=64, core_dims=(256, 128, 128), action_description_dim=128, decoder_dim=128),
+    "tiny": URMAConfig(mask_dim=32, joint_latent_dim=4, general_latent_dim=32, core_dims=(128, 64, 64),
+                       action_description_dim=64, decoder_dim=64),
+}
+"""Student sizes: `paper` (2.1M parameters, the released model), `cpu` (the CPU study's students:
+half the widths, a quarter of the pooled latent), `tiny` (smoke runs in minutes)."""
+
+
 class _Head(nn.Module):
     def __init__(self, cfg: URMAConfig) -> None:
         super().__init__()

@@ -22,6 +22,25 @@ from genbot.generate import splits
 from genbot.generate.tables import CLASSES
 
 
+CPU_QUADRUPED_TRAIN: tuple[int, ...] = (
+    11, 179, 274, 25, 195, 231, 88, 127, 267, 18, 186, 4, 307, 70, 140, 232, 60, 117, 268, 12, 187, 254, 23, 146,
+    235, 58, 121, 293, 19, 176, 256, 96, 150, 228, 34, 3,
+)
+"""The CPU study's training quadrupeds, in the order their experts are trained (so every prefix is a
+usable zoo). Drawn once from the training pool (seed 0) and fixed here as data: strata are knee
+count (1-3) x knee-limit factor (1.0, 0.6, 0.2), visited as a 3 x 3 Latin square (every 3
+consecutive robots hold each knee count, every 9 each combination once; the restricted leg and
+the geometry variant are random within a stratum), with a 0-knee robot at positions 12 and 36
+(0-knee robots are 6 of the 265 in the pool)."""
+
+CPU_QUADRUPED_TEST: tuple[int, ...] = (
+    8, 128, 298, 71, 144, 226, 37, 124, 261, 133, 278, 0, 97, 222, 229, 32, 122, 286, 163, 327, 48, 149, 104, 244,
+)
+"""The CPU study's test quadrupeds: 24 of Table 8's 67, the Go2-like quadruped/8 first, then the same
+stratified draw from the test split (seed 1), one 0-knee robot at position 12. Table 8 holds only 5
+unrestricted kneed quadrupeds, so all 5 are in and the restricted strata fill the rest."""
+
+
 @dataclass(frozen=True)
 class Plan:
     name: str

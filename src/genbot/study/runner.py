@@ -91,7 +91,7 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
     from genbot.experts.policy import ExpertPolicy
     from genbot.generate.importer import import_robot
     from genbot.policy.student import URMAPolicy
-    from genbot.policy.urma import URMAConfig
+    from genbot.policy.urma import URMA_PRESETS
     from genbot.study.report import write_outputs
 
     out.mkdir(parents=True, exist_ok=True)
@@ -115,8 +115,7 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
 
     unique = {s.name: s for s in pool.values()}
     log(f"stage 3/4: {len(unique)} students")
-    model = URMAConfig(mask_dim=32, joint_latent_dim=4, general_latent_dim=32, core_dims=(128, 64, 64),
-                       action_description_dim=64, decoder_dim=64) if plan.small_model else URMAConfig()
+    model = URMA_PRESETS["tiny" if plan.small_model else "paper"]
     for name, student in unique.items():
         folder = out / "students" / name.replace("@", "_")
         if (folder / "metrics.json").is_file():

@@ -1,0 +1,48 @@
+"""Where a result comes from: the machine (its speed and bf16 support) and the project commit.
+
+Zoo entries and benchmarks record both, since training speed scales with the CPU and a stored
+policy is only as reproducible as the code that trained it.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+
+def native_bf16(device: str) -> bool:
+    """Whether `device` multiplies bfloat16 matrices natively (CPU AMX tiles, or a CUDA GPU with bf16);
+    elsewhere bf16 autocast is emulated and slower than float32."""
+    import torch
+
+    if torch.device(device).type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return bool(torch.cpu._is_amx_tile_supported())
+
+
+def machine_line() -> str:
+    """The CPU a measurement comes from, as zoo entries and benchmarks record it: training speed
+    scales with it (an AMX CPU runs the bf16 update natively)."""
+    import torch
+
+    try:
+        block = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
+        info = {k.strip(): v.strip() for k, v in (line.split(":", 1) for line in block.splitlines() if ":" in line)}
+        model = f"{info['model name']} (family {info['cpu family']}, model {info['model']})"  # a VM may hide the name
+    except (OSError, KeyError):
+        model = platform.processor() or platform.machine()
+    return f"{model}, {os.cpu_count()} cores, native bf16 (AMX) {'yes' if native_bf16('cpu') else 'no'}, torch {torch.__version__}"
+
+
+def project_commit() -> str:
+    """The checkout's commit, `+dirty` when tracked source differs from it; `unknown` outside git."""
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no", "src"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")

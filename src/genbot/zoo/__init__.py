@@ -1,0 +1,27 @@
+"""The model zoo: trained experts and students kept in the repository, so they work after `git clone`.
+
+Layout (one folder per entry; adding an expert is one commit of its folder):
+
+    zoo/expert/<class>/<index:04d>/actor.safetensors + entry.json
+    zoo/student/<name>/urma.safetensors + urma.onnx + entry.json
+
+An entry's id is its folder relative to the zoo (`expert/quadruped/0011`); commands take it as
+`zoo:expert/quadruped/0011`. `entry.json` is the manifest entry: what was trained (robot, preset,
+seed, iterations, env steps, wall time, machine, the full run config, project commit), how it
+scores under the paper's protocol, and each file's sha256, checked on every load.
+"""
+
+from genbot.zoo.store import (
+    PREFIX,
+    Entry,
+    add_expert,
+    add_student,
+    default_root,
+    entries,
+    get,
+    load_policy,
+    resolve,
+    verify,
+)
+
+__all__ = ["PREFIX", "Entry", "add_expert", "add_student", "default_root", "entries", "get", "load_policy", "resolve", "verify"]

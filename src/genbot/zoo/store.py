@@ -1,0 +1,284 @@
+"""Zoo entries: add (convert, evaluate, hash, write the manifest entry), look up, load, verify."""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from genbot.errors import GenbotError
+from genbot.host import machine_line, project_commit
+from genbot.io import atomic_dir, atomic_write_json, read_json
+
+PREFIX = "zoo:"
+ENTRY = "entry.json"
+ACTOR = "actor.safetensors"
+URMA_FILE = "urma.safetensors"
+ONNX_FILE = "urma.onnx"
+EVAL_ENVS = 256
+EVAL_SEED = 1
+"""The protocol every zoo evaluation uses (the `evaluate` command's defaults): curriculum 1, up to
+1000 steps, return until the first fall, 256 envs, seed 1."""
+
+
+def default_root() -> Path:
+    """`$GENBOT_ZOO`, else the repository's `zoo/` (beside `src/`), else `./zoo`."""
+    if os.environ.get("GENBOT_ZOO"):
+        return Path(os.environ["GENBOT_ZOO"])
+    repo = Path(__file__).resolve().parents[3] / "zoo"
+    return repo if repo.is_dir() else Path("zoo")
+
+
+@dataclass(frozen=True)
+class Entry:
+    id: str
+    folder: Path
+    data: dict[str, Any]
+
+    @property
+    def kind(self) -> str:
+        return self.data["kind"]
+
+    @property
+    def weights(self) -> Path:
+        return self.folder / (ACTOR if self.kind == "expert" else URMA_FILE)
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def expert_id(robot: str) -> str:
+    from genbot.generate.variants import parse_id
+
+    v = parse_id(robot)
+    return f"expert/{v.robot_class}/{v.index:04d}"
+
+
+def _read_entry(folder: Path, entry_id: str) -> Entry:
+    data = read_json(folder / ENTRY, "zoo entry")
+    if not isinstance(data, dict) or data.get("kind") not in ("expert", "student") or not isinstance(data.get("files"), dict):
+        raise GenbotError(f"zoo entry {folder / ENTRY}: not a GenBot zoo entry (needs kind expert|student and files)")
+    return Entry(entry_id, folder, data)
+
+
+def entries(root: Path | None = None) -> list[Entry]:
+    root = Path(root or default_root())
+    found = sorted(p.parent for p in root.glob(f"*/**/{ENTRY}")) if root.is_dir() else []
+    return [_read_entry(folder, folder.relative_to(root).as_posix()) for folder in found]
+
+
+def get(entry_id: str, root: Path | None = None) -> Entry:
+    root = Path(root or default_root())
+    entry_id = entry_id.removeprefix(PREFIX).strip("/")
+    folder = root / entry_id
+    if not entry_id or ".." in Path(entry_id).parts or not (folder / ENTRY).is_file():
+        known = ", ".join(e.id for e in entries(root)[:6]) if root.is_dir() else ""
+        raise GenbotError(f"zoo id {entry_id!r}: no such entry in {root}" + (f" (e.g. {known})" if known else " (the zoo is empty)"))
+    return _read_entry(folder, entry_id)
+
+
+def check_files(entry: Entry) -> None:
+    """Every file of the entry is there with the size and sha256 its manifest records."""
+    for name, want in entry.data["files"].items():
+        path = entry.folder / name
+        if not path.is_file():
+            raise GenbotError(f"zoo entry {entry.id}: file {name} is missing")
+        if path.stat().st_size != want["bytes"] or sha256(path) != want["sha256"]:
+            raise GenbotError(f"zoo entry {entry.id}: {name} does not match its recorded sha256 (corrupted or replaced)")
+
+
+def resolve(spec: str | Path, root: Path | None = None) -> Path:
+    """`zoo:ID` -> the entry's weights file, after checking its hash; anything else -> a path."""
+    text = str(spec)
+    if not text.startswith(PREFIX):
+        return Path(text)
+    entry = get(text, root)
+    check_files(entry)
+    return entry.weights
+
+
+def load_policy(spec: str | Path, device: str = "cpu", root: Path | None = None):
+    """A zoo id, expert checkpoint/run folder/actor file or URMA checkpoint/run folder/file, as a Policy."""
+    from genbot.policy.student import load_policy as load_path
+
+    return load_path(resolve(spec, root), device)
+
+
+def _file_record(path: Path) -> dict[str, Any]:
+    return {"sha256": sha256(path), "bytes": path.stat().st_size}
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def preset_of(expert_cfg: dict[str, Any]) -> str:
+    """The preset a run's expert config was made from: as recorded, else (runs from before the
+    config recorded it) the preset equal to it on every field but the per-run ones."""
+    from genbot.experts.config import PRESETS
+
+    if expert_cfg.get("preset") not in (None, "custom"):
+        return expert_cfg["preset"]
+    per_run = {"preset", "seed", "save_interval", "iterations", "num_envs"}
+    for name, preset in PRESETS.items():
+        base = {k: v for k, v in preset.to_dict().items() if k not in per_run}
+        if all(_jsonish(expert_cfg.get(k)) == _jsonish(v) for k, v in base.items()):
+            return name
+    return "custom"
+
+
+def _jsonish(value: Any) -> Any:
+    return [_jsonish(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def evaluation_record(result, envs: int, seed: int) -> dict[str, Any]:
+    """An `Evaluation` as a zoo entry stores it, with the protocol that produced it."""
+    s = result.summary()
+    return {
+        "protocol": {"curriculum": 1.0, "max_steps": 1000, "envs": envs, "seed": seed, "return": "until the first fall"},
+        "mean_return": s["mean_return"], "stderr": s["std_return"] / max(1, envs) ** 0.5, "std_return": s["std_return"],
+        "fall_fraction": s["fall_fraction"], "mean_length": s["mean_length"], "xy_tracking_error": s["xy_tracking_error"],
+        "pair_airborne": s["pair_airborne"],
+    }
+
+
+def _target(root: Path, entry_id: str, dtype: str, replace: bool):
+    """The entry's folder and storage dtype, checked before any work is done."""
+    import torch
+
+    folder = root / entry_id
+    if (folder / ENTRY).exists() and not replace:
+        raise GenbotError(f"zoo entry {entry_id}: exists already in {root} (pass --replace to overwrite it)")
+    dtypes = {"float16": torch.float16, "float32": torch.float32}
+    if dtype not in dtypes:
+        raise GenbotError(f"--dtype {dtype}: expected one of {', '.join(dtypes)}")
+    return folder, dtypes[dtype]
+
+
+def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs: int = EVAL_ENVS, seed: int = EVAL_SEED,
+               replace: bool = False) -> Entry:
+    """Store a finished expert run: its actor as safetensors, evaluated from the stored file."""
+
+    from genbot.experts.evaluate import evaluate
+    from genbot.experts.policy import ExpertPolicy, export_actor
+    from genbot.experts.train import training_complete
+    from genbot.generate.importer import import_robot
+
+    root = Path(root or default_root())
+    run = Path(run)
+    if not training_complete(run):
+        raise GenbotError(f"run {run}: not a finished expert run (needs metrics.json and latest.pt)")
+    config = read_json(run / "config.json", "run config")
+    metrics = read_json(run / "metrics.json", "run metrics")
+    robot = str(config["robot"])
+    entry_id = expert_id(robot)
+    folder, torch_dtype = _target(root, entry_id, dtype, replace)
+    progress = _progress_rows(run / "progress.jsonl")
+    with atomic_dir(folder) as tmp:
+        meta = export_actor(run, tmp / ACTOR, torch_dtype)
+        result = evaluate(ExpertPolicy(tmp / ACTOR), import_robot(robot), robot, num_envs=envs, seed=seed)
+        data = {
+            "id": entry_id, "kind": "expert", "robot": robot, "robot_class": config.get("robot_class"),
+            "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"),
+            "iterations": metrics["iterations"], "env_steps": metrics["env_steps"],
+            "wall_seconds": metrics["wall_seconds"],
+            "train_seconds": sum(r.get("/perf/collect_s", 0.0) + r.get("/perf/update_s", 0.0) for r in progress),
+            "machine": config.get("machine") or _this_machine(),
+            "evaluation": evaluation_record(result, envs, seed),
+            "final_train_return": metrics.get("final_train_return"), "final_curriculum": metrics.get("final_curriculum"),
+            "config": config, "commit": config.get("commit") or project_commit(), "dtype": meta["dtype"],
+            "files": {ACTOR: _file_record(tmp / ACTOR)}, "added": _now(),
+        }
+        atomic_write_json(tmp / ENTRY, data)
+    return _read_entry(folder, entry_id)
+
+
+def _this_machine() -> str:
+    return machine_line() + " (recorded when the entry was added)"
+
+
+def _progress_rows(path: Path) -> list[dict[str, Any]]:
+    import json
+
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue  # a line cut by a kill
+    return rows
+
+
+def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "float16", evaluation: dict[str, Any] | None = None,
+                replace: bool = False, notes: dict[str, Any] | None = None) -> Entry:
+    """Store a distilled student: safetensors, an ONNX file with dynamic joints, its manifest entry."""
+
+    from genbot.policy.export import export_onnx
+    from genbot.policy.student import URMAPolicy, export_urma
+
+    root = Path(root or default_root())
+    run = Path(run)
+    best = run / "best.pt" if run.is_dir() else run
+    if not best.is_file():
+        raise GenbotError(f"student {run}: no best.pt (expected a finished distillation folder)")
+    if not name or "/" in name or name.startswith("."):
+        raise GenbotError(f"student name {name!r}: expected a plain folder name, e.g. quadruped-24")
+    entry_id = f"student/{name}"
+    folder, torch_dtype = _target(root, entry_id, dtype, replace)
+    metrics = read_json(run / "metrics.json", "distillation metrics") if (run / "metrics.json").is_file() else {}
+    with atomic_dir(folder) as tmp:
+        meta = export_urma(best, tmp / URMA_FILE, torch_dtype)
+        export_onnx(URMAPolicy(tmp / URMA_FILE).model, tmp / ONNX_FILE)
+        data = {
+            "id": entry_id, "kind": "student", "robots": meta["robots"], "model_config": meta["model_config"],
+            "epoch": meta["epoch"], "val_loss": meta["val_loss"], "distill": {k: v for k, v in metrics.items() if k != "history"},
+            "evaluation": evaluation or {}, "machine": _this_machine(), "commit": project_commit(), "dtype": meta["dtype"],
+            "files": {URMA_FILE: _file_record(tmp / URMA_FILE), ONNX_FILE: _file_record(tmp / ONNX_FILE)}, "added": _now(),
+            **(notes or {}),
+        }
+        atomic_write_json(tmp / ENTRY, data)
+    return _read_entry(folder, entry_id)
+
+
+def verify(root: Path | None = None) -> list[tuple[str, str]]:
+    """(id, problem or 'ok') for every entry: hashes, that it loads, that it fits its robots' layout."""
+    out = []
+    for entry in entries(root):
+        try:
+            check_files(entry)
+            _check_layout(entry)
+            out.append((entry.id, "ok"))
+        except GenbotError as e:
+            out.append((entry.id, str(e)))
+    return out
+
+
+def _check_layout(entry: Entry) -> None:
+    """Load the weights and act once on each robot the entry is for, in a one-env copy of its MDP."""
+    from genbot.envs import EnvConfig, LocomotionEnv
+    from genbot.experts.policy import ExpertPolicy
+    from genbot.generate.importer import import_robot
+    from genbot.policy.student import URMAPolicy
+
+    robots = [entry.data["robot"]] if entry.kind == "expert" else list(entry.data["robots"])
+    policy = ExpertPolicy(entry.weights) if entry.kind == "expert" else URMAPolicy(entry.weights)
+    for robot in robots:
+        env = LocomotionEnv(import_robot(robot), EnvConfig(num_envs=1))
+        if entry.kind == "expert":
+            want = env.get_observations()["actor"].shape[1]
+            if policy.num_obs != want or policy.num_joints != env.num_actions:
+                raise GenbotError(f"zoo entry {entry.id}: actor takes {policy.num_obs} observations and gives {policy.num_joints} "
+                                  f"actions; {robot} has {want} and {env.num_actions}")
+        action = policy.act(env)
+        if tuple(action.shape) != (1, env.num_actions):
+            raise GenbotError(f"zoo entry {entry.id}: gave actions of shape {tuple(action.shape)} on {robot}")

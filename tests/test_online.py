@@ -1,0 +1,46 @@
+"""Online distillation (DAgger) in a small real run: a real expert labels a real URMA's rollouts."""
+
+import json
+
+import torch
+
+from genbot.distill.online import DaggerConfig, dagger
+from genbot.envs import EnvConfig, LocomotionEnv
+from genbot.experts.config import expert_config
+from genbot.experts.policy import ExpertPolicy
+from genbot.experts.train import train_expert
+from genbot.generate.importer import import_robot
+from genbot.policy.student import URMAPolicy
+from genbot.policy.urma import URMA, URMA_PRESETS
+
+
+def imitation_error(student, expert, robot) -> float:
+    env = LocomotionEnv(robot, EnvConfig(num_envs=32, seed=123, fixed_curriculum=1.0))
+    errors = []
+    for _ in range(20):
+        target = expert.act(env)
+        errors.append(float(((student.act(env) - target) ** 2).mean()))
+        env.step(target)
+    return sum(errors) / len(errors)
+
+
+def test_dagger_student_learns_to_imitate_its_expert(tmp_path):
+    robot = import_robot("quadruped/8")
+    run = tmp_path / "expert"
+    tiny = dict(num_envs=16, num_steps_per_env=8, hidden_dims=(32, 32), save_interval=2)
+    train_expert(robot, run, expert_config("cpu", **tiny), iterations=2, robot_source="quadruped/8")
+    expert = ExpertPolicy(run)
+    cfg = DaggerConfig(rounds=4, num_envs=16, steps_per_round=20, beta_rounds=2, passes=8.0, batch_size=64, accumulation=2,
+                       eval_every=2, eval_envs=4, model=URMA_PRESETS["tiny"])
+    metrics = dagger([("quadruped/8", robot)], [expert], tmp_path / "student", cfg)
+    rows = [json.loads(line) for line in (tmp_path / "student" / "progress.jsonl").read_text().splitlines()]
+    assert [r["beta"] for r in rows] == [1.0, 0.5, 0.0, 0.0]
+    assert [r["samples"] for r in rows] == [320, 640, 960, 1280]
+    assert "val_return" in rows[1] and "val_return" in rows[3] and "val_return" not in rows[0]
+    assert metrics["best_val_return"] == max(rows[1]["val_return"], rows[3]["val_return"])
+    student = URMAPolicy(tmp_path / "student" / "best.pt")
+    assert student.state["method"] == "dagger" and student.state["robots"] == ["quadruped/8"]
+    torch.manual_seed(0)
+    fresh = URMAPolicy.__new__(URMAPolicy)
+    fresh.model, fresh.device = URMA(URMA_PRESETS["tiny"]).eval(), "cpu"
+    assert imitation_error(student, expert, robot) < 0.5 * imitation_error(fresh, expert, robot)
