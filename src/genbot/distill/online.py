@@ -139,7 +139,7 @@ def dagger(
                 jo, go, act = rings[r].sample(cfg.batch_size, gen)
                 loss = ((model(descriptors[r], jo, go) - act) ** 2).mean() / cfg.accumulation
                 loss.backward()
-                losses.append(float(loss) * cfg.accumulation)
+                losses.append(float(loss.detach()) * cfg.accumulation)
             nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
             lr = cfg.min_learning_rate + 0.5 * (cfg.learning_rate - cfg.min_learning_rate) * (1 + math.cos(math.pi * step / total_updates))
             for g in optimizer.param_groups:
