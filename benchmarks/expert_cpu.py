@@ -43,7 +43,7 @@ from genbot.generate.robot import RobotModel
 ROBOT = "quadruped/8"
 EARLY_GAIT = (200, 300)
 """Iterations whose training gait the benchmark reports: the robot walks by then, at c of about 0.1,
-and a run's gait is already set (README: which gait a run takes)."""
+and a run's gait is already set (docs/experiments/2026-12-17-benchmark-diary.md: the gait is set by iteration 200-300)."""
 
 
 def throughput(robot, cfg, iterations: int = 16) -> float:

@@ -218,3 +218,57 @@ def test_play_writes_a_video(run, robot, tmp_path):
     except Exception as e:  # no EGL/OSMesa on this machine
         pytest.skip(f"offscreen rendering unavailable: {e}")
     assert out.stat().st_size > 1000
+
+
+def test_a_kill_between_checkpoints_resumes_without_duplicate_progress_rows(robot, run, tmp_path):
+    out = tmp_path / "killed"
+    shutil.copytree(run, out)
+    (out / "metrics.json").unlink()  # killed after iteration 2 was logged...
+    state = load_checkpoint(out / "checkpoints" / "model_2.pt")
+    torch.save(state, out / "latest.pt")  # ...but its last checkpoint is iteration 1's
+    with open(out / "progress.jsonl", "a") as f:
+        f.write('{"iteration": 3, "cut by the ki')
+    train_expert(robot, out, expert_config("cpu", **TINY), iterations=4, resume=True)
+    rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1, 2, 3]
+    with pytest.raises(GenbotError, match="asks for no more"):
+        train_expert(robot, out, expert_config("cpu", **TINY), iterations=3, resume=True)
+
+
+def test_an_interrupt_saves_the_last_finished_iteration_only(robot, tmp_path):
+    import signal
+
+    out = tmp_path / "interrupted"
+
+    def interrupt_during_iteration_one(row):
+        if row["iteration"] == 1:
+            signal.raise_signal(signal.SIGINT)  # arrives after iteration 1 finished, before 2 starts
+
+    with pytest.raises(KeyboardInterrupt):
+        train_expert(robot, out, expert_config("cpu", **{**TINY, "save_interval": 100}), iterations=5,
+                     on_iteration=interrupt_during_iteration_one)
+    assert load_checkpoint(out / "latest.pt")["iter"] == 1 and not (out / "metrics.json").exists()
+    rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1]
+
+
+def test_validate_finds_a_non_finite_value_anywhere_and_distill_stops_on_it(tmp_path, robot, run, monkeypatch):
+    from genbot.distill.train import DistillConfig, distill
+    from genbot.policy.urma import URMA_PRESETS
+
+    path = collect(ExpertPolicy(run), robot, tmp_path / "ok.h5", CollectConfig(steps=150, num_envs=4), "quadruped/8")
+    for name, index, where in (("actions", (50, 1, 0), "actions at step 50, env 1"), ("joint_obs", (120, 3, 2, 1), "joint_obs at step 120, env 3")):
+        bad = tmp_path / f"bad_{name}.h5"
+        shutil.copy(path, bad)
+        with h5py.File(bad, "r+") as f:
+            f[name][index] = np.nan if name == "actions" else np.inf
+        with pytest.raises(GenbotError, match=where):
+            validate(bad)
+    from genbot.distill import data
+
+    monkeypatch.setattr(data, "validate", lambda p: None)  # feed the loss the NaN that validate would refuse
+    cfg = DistillConfig(mode="mixed", epochs=2, batch_size=8, slice_steps=50, slice_envs=4, val_steps=50, buffer_slices=4,
+                        repeat=1, model=URMA_PRESETS["tiny"])
+    with pytest.raises(GenbotError, match="non-finite loss"):
+        distill([tmp_path / "bad_actions.h5"], tmp_path / "student", cfg)
+    assert not (tmp_path / "student" / "metrics.json").exists()

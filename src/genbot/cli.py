@@ -150,13 +150,15 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     from genbot.experts.config import expert_config
     from genbot.experts.train import train_expert
 
+    if args.iterations is not None and args.iterations < 0:
+        raise GenbotError(f"--iterations {args.iterations}: expected 0 or more")
     if args.threads:
         torch.set_num_threads(args.threads)
     robot = _robot(args.robot)
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
         cfg = replace(cfg, mixed_precision=PRECISIONS[args.precision])
-    total = args.iterations or cfg.iterations_for(robot.description.robot_class)
+    total = args.iterations if args.iterations is not None else cfg.iterations_for(robot.description.robot_class)
     out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
     console = _console()
     console.print(f"training {args.robot} ({robot.description.robot_class}, {robot.description.num_joints} joints), preset {args.preset}: "

@@ -115,8 +115,12 @@ def collect(
                 buffers["general_obs"].append(general_obs)
                 buffers["actions"].append(actions.cpu().numpy())
                 buffers["dones"].append(done.cpu().numpy())
-            for name, values in buffers.items():
-                f[name][step : step + block] = np.stack(values)
+            arrays = {name: np.stack(values) for name, values in buffers.items()}
+            for name in ("joint_obs", "general_obs", "actions"):
+                if not np.isfinite(arrays[name]).all():
+                    raise GenbotError(f"collect {out}: non-finite {name} in steps {step}-{step + block - 1}; nothing of them was written")
+            for name, values in arrays.items():
+                f[name][step : step + block] = values
             step += block
             f.attrs["steps_written"] = step
             f.flush()
@@ -151,15 +155,28 @@ def validate(path: Path) -> dict[str, object]:
             for name, shape in expected.items():
                 if f[name].shape != shape:
                     raise GenbotError(f"dataset {path}: {name} has shape {f[name].shape}, expected {shape}")
-            last = f["actions"][steps - 1, : min(envs, 8)]
-            if not np.isfinite(last).all():
-                raise GenbotError(f"dataset {path}: non-finite actions in the last step")
+            first_nonfinite(f, path, steps)
             return {"robot": str(f.attrs["robot"]), "steps": steps, "num_envs": envs, "num_joints": j,
                     "dtype": str(f["actions"].dtype), "compression": f["actions"].compression}
     except OSError as e:
         raise GenbotError(f"dataset {path}: not a readable HDF5 file ({e})") from None
     except KeyError as e:
         raise GenbotError(f"dataset {path}: missing attribute {e}") from None
+
+
+def first_nonfinite(f: h5py.File, path: Path, steps: int) -> None:
+    """Scan every float array in blocks of BLOCK_STEPS steps (memory stays flat) and name the first
+    non-finite value: a NaN anywhere would turn a distillation's loss into NaN."""
+    for name in ("joint_descriptors", "general_constants"):
+        if not np.isfinite(f[name][()]).all():
+            raise GenbotError(f"dataset {path}: non-finite values in {name}")
+    for start in range(0, steps, BLOCK_STEPS):
+        for name in ("joint_obs", "general_obs", "actions"):
+            block = f[name][start : start + BLOCK_STEPS]
+            bad = ~np.isfinite(block)
+            if bad.any():
+                step, env = np.argwhere(bad)[0][:2]
+                raise GenbotError(f"dataset {path}: non-finite {name} at step {start + step}, env {env}")
 
 
 def read(path: Path) -> dict[str, np.ndarray]:

@@ -25,7 +25,7 @@ from torch import nn
 
 from genbot.distill.data import SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
-from genbot.io import atomic_torch_save, atomic_write_json
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text
 from genbot.policy.urma import URMA, URMAConfig
 
 
@@ -60,6 +60,18 @@ def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | No
         return ((pred - target) ** 2).mean()
     m = mask.to(pred.dtype)
     return (((pred - target) ** 2) * m).sum() / m.sum().clamp(min=1)
+
+
+def _progress(path: Path) -> list[dict[str, Any]]:
+    """The epochs a run logged before it stopped (a line cut by a kill ends them)."""
+    rows = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return rows
 
 
 def _distributed() -> tuple[int, int]:
@@ -123,7 +135,9 @@ def distill(
         start_epoch, best = state["epoch"] + 1, state["best_val"]
     writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch) if rank == 0 else None
     meta = {"robots": [r.robot for r in robots], "config": asdict(cfg), "model_config": cfg.model.to_dict()}
-    history = []
+    history = [row for row in _progress(out / "progress.jsonl") if row["epoch"] < start_epoch]
+    if rank == 0:
+        atomic_write_text(out / "progress.jsonl", "".join(json.dumps(row) + "\n" for row in history))
     step = start_epoch * updates_per_epoch
     for epoch in range(start_epoch, cfg.epochs):
         t0, losses, pending = time.perf_counter(), [], 0
@@ -134,6 +148,11 @@ def distill(
                 break
             b = batch.to(device)
             loss = masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
+            if not torch.isfinite(loss):
+                train.close()
+                val.close()
+                kept = f"; {latest} holds epoch {start_epoch + len(history) - 1}" if latest.exists() else ""
+                raise GenbotError(f"distill: non-finite loss at epoch {epoch}, update {step} (check the data with genbot validate-data){kept}")
             (loss / cfg.steps_per_update()).backward()
             losses.append(float(loss.detach()))
             samples += len(b.actions)
@@ -167,7 +186,7 @@ def distill(
                 f.write(json.dumps(row) + "\n")
     train.close()
     val.close()
-    metrics = {"epochs": cfg.epochs, "best_val_loss": best, "history": history, "robots": [r.robot for r in robots], "mode": cfg.mode}
+    metrics = {"epochs": cfg.epochs, "best_val_loss": best if best < float("inf") else None, "history": history, "robots": [r.robot for r in robots], "mode": cfg.mode}
     if rank == 0:
         writer.close()
         atomic_write_json(out / "metrics.json", metrics)

@@ -59,7 +59,7 @@ class EnvConfig:
     """Append the env's domain-randomisation draws (actuator gain factors, joint offsets, friction,
     restitution, added mass, gravity, action delay) to the critic's observation, an asymmetric
     critic beyond the paper's (whose privileged part is state only). The actor never sees them.
-    No preset sets it: in a 60-minute benchmark screen it learned slower (README)."""
+    No preset sets it: in a 60-minute benchmark screen it learned slower (docs/experiments/2026-12-17-benchmark-diary.md)."""
     fixed_curriculum: float | None = None
     """Evaluation/collection: every env at this coefficient (1.0 = the paper's protocol), no updates."""
     humanoid_height_termination: float = 0.8  # x nominal trunk height

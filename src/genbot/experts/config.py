@@ -16,7 +16,7 @@ scaling it with c (the paper scales every penalty). A run settles on its gait wh
 moved together (a front-pair bound, or between the gaits: 27.1-30.0 of 60) instead of trotting
 (32.2-34.0). At full weight the share of steps with a pair airborne at iterations 200-299 fell
 from 0.195-0.319 (six runs) to 0.120-0.210 (five), and seed 2, which bounded on this 2-core CPU,
-trotted (README).
+trotted (docs/experiments/2026-12-17-benchmark-diary.md).
 The rollout runs the networks in the update's precision, so PPO's ratios start at exactly 1.
 Env states, advantages, parameters and optimiser state stay float32 either way.
 """

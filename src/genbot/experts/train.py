@@ -11,11 +11,15 @@ Run folder: `config.json`, `checkpoints/model_<it>.pt`, `latest.pt`, `tb/` (Tens
 
 from __future__ import annotations
 
+import io
 import json
+import signal
+import threading
 import time
+from contextlib import contextmanager, redirect_stdout
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import torch
 
@@ -24,7 +28,7 @@ from genbot.errors import GenbotError
 from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
 from genbot.host import machine_line, project_commit
-from genbot.io import atomic_torch_save, atomic_write_json, read_json
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json
 
 LATEST = "latest.pt"
 
@@ -32,7 +36,8 @@ LATEST = "latest.pt"
 def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
     from rsl_rl.runners import OnPolicyRunner
 
-    runner = OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
+    with redirect_stdout(io.StringIO()):  # rsl-rl prints both networks; config.json records them
+        runner = OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
     if cfg.orthogonal_init:
         orthogonal_init(runner.alg.actor.mlp, output_gain=0.01)
         orthogonal_init(runner.alg.critic.mlp, output_gain=1.0)
@@ -89,6 +94,43 @@ def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extr
     atomic_torch_save(path, state)
 
 
+def truncate_progress(path: Path, iterations: int) -> None:
+    """Keep the progress rows of the first `iterations` iterations: a run killed between checkpoints
+    resumes from the last one and would otherwise log the lost iterations twice."""
+    if not path.is_file():
+        return
+    kept = []
+    for line in path.read_text().splitlines():
+        try:
+            if json.loads(line)["iteration"] < iterations:
+                kept.append(line)
+        except (json.JSONDecodeError, KeyError, TypeError):
+            break  # a line cut by the kill ends what can be trusted
+    atomic_write_text(path, "".join(f"{line}\n" for line in kept))
+
+
+@contextmanager
+def deferred_interrupt() -> Iterator[Callable[[], bool]]:
+    """Ctrl-C (SIGINT) or SIGTERM sets a flag that the loop reads between iterations, so what is saved
+    is always a finished iteration; a second Ctrl-C interrupts at once (nothing more is saved)."""
+    hits: list[int] = []
+
+    def handler(signum, frame) -> None:
+        hits.append(signum)
+        if len(hits) > 1:
+            raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield lambda: False
+        return
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: bool(hits)
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def load_checkpoint(path: Path, map_location: str = "cpu") -> dict[str, Any]:
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
@@ -130,12 +172,15 @@ def train_expert(
     start = 0
     if resume and latest.exists():
         state = load_checkpoint(latest, device)
+        start = int(state["iter"]) + 1
+        if start >= total and (out / "metrics.json").is_file():
+            raise GenbotError(f"{out}: trained {start} iterations already; --iterations {total} asks for no more")
         runner.alg.load(state, None, True)
         env.curriculum[:] = state["curriculum"].to(env.device)
-        start = int(state["iter"]) + 1
     if cfg.random_initial_episode_length:
         env.stagger_episodes()
     out.mkdir(parents=True, exist_ok=True)
+    truncate_progress(out / "progress.jsonl", start)
     atomic_write_json(
         out / "config.json",
         {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
@@ -152,12 +197,16 @@ def train_expert(
     returns: list[float] = []
     it = start - 1
     began = time.monotonic()
-    try:
+    with deferred_interrupt() as interrupted:
         for it in range(start, total):
-            if max_seconds is not None and time.monotonic() - began > max_seconds:
+            if interrupted() or (max_seconds is not None and time.monotonic() - began > max_seconds):
                 it -= 1
-                save_checkpoint(out / "checkpoints" / f"model_{it + 1}.pt", runner, env, it, info)
-                save_checkpoint(latest, runner, env, it, info)
+                if it >= start:
+                    save_checkpoint(out / "checkpoints" / f"model_{it + 1}.pt", runner, env, it, info)
+                    save_checkpoint(latest, runner, env, it, info)
+                if interrupted():
+                    writer.close()
+                    raise KeyboardInterrupt
                 break
             t0 = time.perf_counter()
             obs, logs = rollout(alg, env, obs, cfg, device)
@@ -183,11 +232,6 @@ def train_expert(
             if (it + 1) % cfg.save_interval == 0 or it + 1 == total:
                 save_checkpoint(out / "checkpoints" / f"model_{it + 1}.pt", runner, env, it, info)
                 save_checkpoint(latest, runner, env, it, info)
-    except KeyboardInterrupt:
-        if it >= start:
-            save_checkpoint(latest, runner, env, it, info)
-        writer.close()
-        raise
     writer.close()
     metrics = {
         "robot": robot_source or desc.name,
