@@ -44,6 +44,39 @@ def test_padded_batch_equals_each_robot_alone():
     torch.testing.assert_close(model(d, o2, g, mask), padded)
 
 
+def test_a_segmented_mixed_batch_equals_the_per_sample_padded_computation():
+    from genbot.distill.data import Batch, MixedBatch
+    from genbot.distill.train import batch_loss
+
+    torch.manual_seed(1)
+    model = URMA()
+    items = [(torch.randn(j, 18), torch.randn(b, j, 3), torch.randn(b, 20)) for j, b in ((12, 5), (18, 3), (23, 4))]
+    targets = [torch.randn(o.shape[0], d.shape[0]) for d, o, _ in items]
+    segments = model([d for d, _, _ in items], [o for _, o, _ in items], [g for _, _, g in items])
+    d, o, g, mask = pad_batch(items)
+    padded = model(d, o, g, mask)
+    row = 0
+    for seg, (dj, oj, _) in zip(segments, items):
+        b, j = oj.shape[:2]
+        torch.testing.assert_close(seg, padded[row : row + b, :j], atol=1e-5, rtol=0)
+        row += b
+    # The loss and its gradient match the padded, masked batch's.
+    mixed = MixedBatch([Batch(dj, oj, gj, t, None, k) for k, ((dj, oj, gj), t) in enumerate(zip(items, targets))])
+    padded_targets = torch.zeros_like(padded)
+    row = 0
+    for t in targets:
+        padded_targets[row : row + len(t), : t.shape[1]] = t
+        row += len(t)
+    grads = []
+    for loss in (lambda: batch_loss(model, mixed), lambda: batch_loss(model, Batch(d, o, g, padded_targets, mask, None))):
+        model.zero_grad()
+        value = loss()
+        value.backward()
+        grads.append((value.detach(), torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])))
+    torch.testing.assert_close(grads[0][0], grads[1][0], atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(grads[0][1], grads[1][1], atol=1e-5, rtol=1e-4)
+
+
 def test_latents_are_exposed():
     model = URMA()
     d, o, g = torch.randn(12, 18), torch.randn(5, 12, 3), torch.randn(5, 20)
@@ -86,7 +119,7 @@ def test_distillation_resumes(demos, tmp_path):
     with pytest.raises(GenbotError, match="--resume"):
         distill(demos, tmp_path, cfg)
     metrics = distill(demos, tmp_path, DistillConfig(**{**cfg.__dict__, "epochs": 3}), resume=True)
-    assert [h["epoch"] for h in metrics["history"]] == [2]
+    assert [h["epoch"] for h in metrics["history"]] == [0, 1, 2]  # the epochs before the resume are kept
 
 
 def test_loader_ram_is_bounded_by_the_buffer(demos):

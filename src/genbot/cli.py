@@ -303,7 +303,8 @@ def cmd_distill(args: argparse.Namespace) -> None:
         task = progress.add_task("updates", total=None, status="")
         metrics = distill(files, args.out, cfg, device=args.device, resume=args.resume,
                           on_step=lambda row: progress.update(task, completed=row["step"], status=f"epoch {row['epoch']} loss {row['loss']:.4f}"))
-    console.print(f"best validation loss {metrics['best_val_loss']:.5f}; checkpoints in {args.out}")
+    best = metrics["best_val_loss"]  # None on the ranks of a DDP run that do not validate
+    console.print(f"best validation loss {'-' if best is None else f'{best:.5f}'}; checkpoints in {args.out}")
 
 
 def cmd_distill_online(args: argparse.Namespace) -> None:

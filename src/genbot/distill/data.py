@@ -60,6 +60,9 @@ class Batch:
     mask: torch.Tensor | None
     robot: int | None  # the single robot of a per-robot batch
 
+    def __len__(self) -> int:
+        return len(self.actions)
+
     def to(self, device) -> "Batch":
         move = lambda t: None if t is None else t.to(device, non_blocking=True)  # noqa: E731
         return Batch(move(self.d), move(self.joint_obs), move(self.general_obs), move(self.actions), move(self.mask), self.robot)
@@ -167,28 +170,32 @@ class SliceLoader:
                     yield Batch(self.robots[robot].joint_descriptors, data["joint_obs"][t], data["general_obs"][t],
                                 data["actions"][t], None, robot)
 
-    def _mixed(self, group: list[Slice], buffer: list[dict]) -> Iterator[Batch]:
+    def _mixed(self, group: list[Slice], buffer: list[dict]) -> Iterator["MixedBatch"]:
         pairs = np.concatenate([np.stack([np.full(len(d["actions"]) * self.repeat, k), self._draws(len(d["actions"]))], 1)
                                 for k, d in enumerate(buffer)])
         if self.shuffle:
             pairs = pairs[self.rng.permutation(len(pairs))]
         for start in range(0, len(pairs), self.batch_size):
             chunk = pairs[start : start + self.batch_size]
-            jmax = max(self.robots[group[k].robot].num_joints for k in np.unique(chunk[:, 0]))
-            n = len(chunk)
-            d = torch.zeros(n, jmax, 18)
-            joint = torch.zeros(n, jmax, 3)
-            actions = torch.zeros(n, jmax)
-            general = torch.zeros(n, 20)
-            mask = torch.zeros(n, jmax, dtype=torch.bool)
+            by_robot: dict[int, list[tuple[int, np.ndarray]]] = {}
             for k in np.unique(chunk[:, 0]):
-                rows = np.nonzero(chunk[:, 0] == k)[0]
-                idx = torch.from_numpy(chunk[rows, 1])
-                r = self.robots[group[k].robot]
-                j, rows_t = r.num_joints, torch.from_numpy(rows)
-                d[rows_t, :j] = r.joint_descriptors
-                joint[rows_t, :j] = buffer[k]["joint_obs"][idx]
-                actions[rows_t, :j] = buffer[k]["actions"][idx]
-                general[rows_t] = buffer[k]["general_obs"][idx]
-                mask[rows_t, :j] = True
-            yield Batch(d, joint, general, actions, mask, None)
+                by_robot.setdefault(group[k].robot, []).append((k, chunk[chunk[:, 0] == k, 1]))
+            parts = []
+            for robot, pieces in sorted(by_robot.items()):
+                take = lambda key: torch.cat([buffer[k][key][torch.from_numpy(idx)] for k, idx in pieces])  # noqa: E731
+                parts.append(Batch(self.robots[robot].joint_descriptors, take("joint_obs"), take("general_obs"), take("actions"), None, robot))
+            yield MixedBatch(parts)
+
+
+@dataclass
+class MixedBatch:
+    """A batch that mixes robots, held as one part per robot (`URMA.forward_segments`): descriptor
+    work runs once per robot and nothing is padded, so it costs what a one-robot batch costs."""
+
+    parts: list[Batch]
+
+    def to(self, device) -> "MixedBatch":
+        return MixedBatch([p.to(device) for p in self.parts])
+
+    def __len__(self) -> int:
+        return sum(len(p.actions) for p in self.parts)

@@ -23,7 +23,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
-from genbot.distill.data import SliceLoader, make_slices, open_robots
+from genbot.distill.data import Batch, MixedBatch, SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text
 from genbot.policy.urma import URMA, URMAConfig
@@ -60,6 +60,15 @@ def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | No
         return ((pred - target) ** 2).mean()
     m = mask.to(pred.dtype)
     return (((pred - target) ** 2) * m).sum() / m.sum().clamp(min=1)
+
+
+def batch_loss(net: nn.Module, b: Batch | MixedBatch) -> torch.Tensor:
+    """The MSE over a batch's real joints: one robot's batch, or a mixed batch's per-robot parts
+    (their squared errors summed and divided by all their joints, as a padded, masked batch would)."""
+    if isinstance(b, MixedBatch):
+        preds = net([p.d for p in b.parts], [p.joint_obs for p in b.parts], [p.general_obs for p in b.parts])
+        return sum(((y - p.actions) ** 2).sum() for y, p in zip(preds, b.parts)) / sum(p.actions.numel() for p in b.parts)
+    return masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
 
 
 def _progress(path: Path) -> list[dict[str, Any]]:
@@ -147,7 +156,7 @@ def distill(
             if i >= batches_per_epoch:
                 break
             b = batch.to(device)
-            loss = masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
+            loss = batch_loss(net, b)
             if not torch.isfinite(loss):
                 train.close()
                 val.close()
@@ -155,7 +164,7 @@ def distill(
                 raise GenbotError(f"distill: non-finite loss at epoch {epoch}, update {step} (check the data with genbot validate-data){kept}")
             (loss / cfg.steps_per_update()).backward()
             losses.append(float(loss.detach()))
-            samples += len(b.actions)
+            samples += len(b)
             pending += 1
             if pending == cfg.steps_per_update():
                 nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)

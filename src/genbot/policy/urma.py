@@ -107,10 +107,8 @@ class URMA(nn.Module):
         """f_phi^h(d_j) of every head, [..., J, heads * mask_dim]."""
         return torch.cat([h.description_latent(d) for h in self.heads], -1)
 
-    def encode(
-        self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """(z_action [B, core], joint-state latents [B, J, heads * 8])."""
+    def _pool(self, d: torch.Tensor, joint_obs: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(the heads' pooled joint latents [B, heads * M * L], joint-state latents [B, J, heads * L])."""
         shared = d.dim() == 2
         valid = None if mask is None else mask.to(joint_obs.dtype)
         pooled, states = [], []
@@ -121,14 +119,9 @@ class URMA(nn.Module):
             weighted = state if valid is None else state * valid[..., None]
             equation = "jm,bjl->bml" if shared else "bjm,bjl->bml"
             pooled.append(torch.einsum(equation, attention, weighted).flatten(1))
-        z = self.core(torch.cat([*pooled, self.general(general_obs)], -1))
-        return z, torch.cat(states, -1)
+        return torch.cat(pooled, -1), torch.cat(states, -1)
 
-    def forward(
-        self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
-    ) -> torch.Tensor:
-        """Actions [B, J] for descriptors d ([J, 18] shared or [B, J, 18]), o_j [B, J, 3], o_g [B, 20]."""
-        z, states = self.encode(d, joint_obs, general_obs, mask)
+    def _decode(self, z: torch.Tensor, states: torch.Tensor, d: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
         c, s = self.cfg.core_dims[-1], self.cfg.heads * self.cfg.joint_latent_dim
         w, b = self.decoder_in.weight, self.decoder_in.bias
         # decoder_in([z, states, g(d)]) as a sum of three products, each at its own rate.
@@ -140,6 +133,40 @@ class URMA(nn.Module):
         )
         actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-ACTION_CLIP, ACTION_CLIP)
         return actions if mask is None else actions * mask.to(actions.dtype)
+
+    def encode(
+        self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(z_action [B, core], joint-state latents [B, J, heads * 8])."""
+        pooled, states = self._pool(d, joint_obs, mask)
+        return self.core(torch.cat([pooled, self.general(general_obs)], -1)), states
+
+    def forward(
+        self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Actions [B, J] for descriptors d ([J, 18] shared or [B, J, 18]), o_j [B, J, 3], o_g [B, 20];
+        given lists (one entry per robot), `forward_segments`."""
+        if isinstance(d, (list, tuple)):
+            return self.forward_segments(d, joint_obs, general_obs)
+        z, states = self.encode(d, joint_obs, general_obs, mask)
+        return self._decode(z, states, d, mask)
+
+    def forward_segments(
+        self, ds: list[torch.Tensor], joint_obs: list[torch.Tensor], general_obs: list[torch.Tensor]
+    ) -> list[torch.Tensor]:
+        """A batch that mixes robots as one segment per robot: actions [B_s, J_s] per segment.
+
+        Every descriptor-only part (attention, action-description encoding) runs once per segment,
+        as in a one-robot batch, and the core MLP runs once on all rows together; nothing is padded.
+        The same numbers as `forward` on each segment alone.
+        """
+        parts = [self._pool(d, o, None) for d, o in zip(ds, joint_obs)]
+        z = self.core(torch.cat([torch.cat([p for p, _ in parts]), self.general(torch.cat(general_obs))], -1))
+        out, start = [], 0
+        for (pooled, states), d in zip(parts, ds):
+            out.append(self._decode(z[start : start + len(pooled)], states, d, None))
+            start += len(pooled)
+        return out
 
     def action_log_std(self, d: torch.Tensor) -> torch.Tensor:
         """Per-joint log-std from the description encoding (for RL fine-tuning; unused by BC)."""
