@@ -52,7 +52,7 @@ def stream_peak_rss(files: list[str]) -> None:
 
     robots = open_robots([Path(f) for f in files])
     loader = SliceLoader(robots, make_slices(robots, "train", 100, 128, 100), "mixed", 512, 8, 1)
-    samples = sum(len(b.actions) for b in loader)
+    samples = sum(len(b) for b in loader)
     print(json.dumps({"samples": samples, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 

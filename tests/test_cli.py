@@ -45,11 +45,20 @@ def test_generate_stats_describe_split(tmp_path):
         (("transfer", "missing.pt", "--robot", "quadruped/8"), "policy missing.pt"),
         (("distill", "--data", "afile"), "--data afile"),
         (("train-expert", "quadruped/8", "--preset", "gpu"), "--preset gpu"),
+        (("train-expert", "quadruped/8", "--iterations", "-3"), "--iterations -3"),
+        (("evaluate", "afile", "quadruped/8", "--json", "adir"), "--json adir: is a folder"),
+        (("export", "afile", "--onnx", "nodir/x.onnx"), "folder nodir does not exist"),
+        (("play", "afile", "quadruped/8", "--video", "missing/dir/x.mp4"), "does not exist"),
+        (("stats", "adir", "--png", "afile/x.png"), "afile is not a folder"),
+        (("evaluate", "zoo:expert/quadruped/9999", "quadruped/8"), "no such entry"),
+        (("zoo", "show", "student/nothing", "--zoo", "adir"), "no such entry"),
+        (("evaluate", "afile", "quadruped/8"), "policy afile"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
     (tmp_path / "bad.urdf").write_text("<robot name='x'><link")
     (tmp_path / "afile").write_text("x")
+    (tmp_path / "adir").mkdir()
     before = sorted(p.name for p in tmp_path.rglob("*"))
     r = genbot(*args, cwd=tmp_path)
     assert r.returncode == 2

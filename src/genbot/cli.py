@@ -690,10 +690,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+OUTPUT_FILES = ("json", "onnx", "video", "png")
+"""Options that name a file a command writes at its end: checked before it starts any work."""
+
+
+def _check_output_files(args: argparse.Namespace) -> None:
+    from genbot.io import output_file
+
+    for name in OUTPUT_FILES:
+        value = getattr(args, name, None)
+        if isinstance(value, Path):
+            output_file(value, f"--{name}")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], None] = args.func
     try:
+        _check_output_files(args)
         func(args)
     except GenbotError as e:
         print(f"genbot: error: {e}", file=sys.stderr)

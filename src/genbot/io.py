@@ -86,6 +86,21 @@ def output_dir(path: Path, what: str = "output folder") -> Path:
     return path
 
 
+def output_file(path: Path, what: str) -> Path:
+    """Check, before any compute, that `path` can be written as a file; create nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise GenbotError(f"{what} {path}: is a folder, expected a file path")
+    parent = path.parent
+    if not parent.exists():
+        raise GenbotError(f"{what} {path}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise GenbotError(f"{what} {path}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise GenbotError(f"{what} {path}: not writable")
+    return path
+
+
 def read_json(path: Path, what: str = "file") -> Any:
     try:
         return json.loads(path.read_text())
