@@ -65,3 +65,20 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("genbot: error:")
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize(
+    "plan,needle",
+    [
+        ('{"fractions": [-0.5]}', "fractions"), ('{"fractions": [0]}', "fractions"), ('{"fractions": [2.0]}', "fractions"),
+        ('{"fractions": 0.5}', "expected a list"), ('{"curves": ["C99"]}', "curves"), ('{"seed": "x"}', "seed"),
+        ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "gpu"}', "expert_preset"),
+        ('{"collect_envs": 0}', "collect_envs"), ('[1, 2]', "JSON object"), ('{"bogus": 1}', "unknown field"),
+    ],
+)
+def test_a_bad_plan_fails_before_any_stage(tmp_path, plan, needle):
+    (tmp_path / "plan.json").write_text(plan)
+    r = genbot("study", "plan.json", "--out", "study", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
+    assert not (tmp_path / "study").exists()

@@ -101,6 +101,18 @@ def output_file(path: Path, what: str) -> Path:
     return path
 
 
+def read_jsonl(path: Path) -> list[Any]:
+    """The rows of a JSON-lines log; a line cut by a kill ends what can be trusted."""
+    rows: list[Any] = []
+    if Path(path).is_file():
+        for line in Path(path).read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return rows
+
+
 def read_json(path: Path, what: str = "file") -> Any:
     try:
         return json.loads(path.read_text())

@@ -25,7 +25,7 @@ from torch import nn
 
 from genbot.distill.data import Batch, MixedBatch, SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
-from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl
 from genbot.policy.urma import URMA, URMAConfig
 
 
@@ -69,18 +69,6 @@ def batch_loss(net: nn.Module, b: Batch | MixedBatch) -> torch.Tensor:
         preds = net([p.d for p in b.parts], [p.joint_obs for p in b.parts], [p.general_obs for p in b.parts])
         return sum(((y - p.actions) ** 2).sum() for y, p in zip(preds, b.parts)) / sum(p.actions.numel() for p in b.parts)
     return masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
-
-
-def _progress(path: Path) -> list[dict[str, Any]]:
-    """The epochs a run logged before it stopped (a line cut by a kill ends them)."""
-    rows = []
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return rows
 
 
 def _distributed() -> tuple[int, int]:
@@ -144,7 +132,7 @@ def distill(
         start_epoch, best = state["epoch"] + 1, state["best_val"]
     writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch) if rank == 0 else None
     meta = {"robots": [r.robot for r in robots], "config": asdict(cfg), "model_config": cfg.model.to_dict()}
-    history = [row for row in _progress(out / "progress.jsonl") if row["epoch"] < start_epoch]
+    history = [row for row in read_jsonl(out / "progress.jsonl") if row["epoch"] < start_epoch]
     if rank == 0:
         atomic_write_text(out / "progress.jsonl", "".join(json.dumps(row) + "\n" for row in history))
     step = start_epoch * updates_per_epoch

@@ -28,7 +28,7 @@ from genbot.errors import GenbotError
 from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
 from genbot.host import machine_line, project_commit
-from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json, read_jsonl
 
 LATEST = "latest.pt"
 
@@ -97,16 +97,9 @@ def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extr
 def truncate_progress(path: Path, iterations: int) -> None:
     """Keep the progress rows of the first `iterations` iterations: a run killed between checkpoints
     resumes from the last one and would otherwise log the lost iterations twice."""
-    if not path.is_file():
-        return
-    kept = []
-    for line in path.read_text().splitlines():
-        try:
-            if json.loads(line)["iteration"] < iterations:
-                kept.append(line)
-        except (json.JSONDecodeError, KeyError, TypeError):
-            break  # a line cut by the kill ends what can be trusted
-    atomic_write_text(path, "".join(f"{line}\n" for line in kept))
+    if path.is_file():
+        rows = [row for row in read_jsonl(path) if row.get("iteration", iterations) < iterations]
+        atomic_write_text(path, "".join(json.dumps(row) + "\n" for row in rows))
 
 
 @contextmanager

@@ -41,6 +41,9 @@ stratified draw from the test split (seed 1), one 0-knee robot at position 12. T
 unrestricted kneed quadrupeds, so all 5 are in and the restricted strata fill the rest."""
 
 
+CURVES = ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8", "OOD")
+
+
 @dataclass(frozen=True)
 class Plan:
     name: str
@@ -60,7 +63,48 @@ class Plan:
     eval_envs: int = 2048
     ood_scales: tuple[float, ...] = (0.6, 0.2, 0.1, 0.001)
     seed: int = 0
-    curves: tuple[str, ...] = ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8", "OOD")
+    curves: tuple[str, ...] = CURVES
+
+    def __post_init__(self) -> None:
+        """Every field checked for type and range before a stage runs (a bad plan fails in a second,
+        not after the experts)."""
+        from genbot.experts.config import PRESETS
+        from genbot.generate.variants import class_size
+
+        def fail(field_name: str, value: Any, expected: str) -> None:
+            raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
+
+        if not isinstance(self.name, str) or not self.name:
+            fail("name", self.name, "a non-empty string")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            fail("seed", self.seed, "a non-negative integer")
+        if not isinstance(self.small_model, bool):
+            fail("small_model", self.small_model, "true or false")
+        for name in ("fractions", "data_fractions"):
+            values = getattr(self, name)
+            if not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 1 for v in values):
+                fail(name, values, "a non-empty list of numbers in (0, 1]")
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in self.ood_scales):
+            fail("ood_scales", self.ood_scales, "positive numbers")
+        unknown = [c for c in self.curves if c not in CURVES]
+        if unknown or not self.curves:
+            fail("curves", list(self.curves), f"a non-empty subset of {', '.join(CURVES)}")
+        if self.expert_preset not in PRESETS:
+            fail("expert_preset", self.expert_preset, f"one of {', '.join(PRESETS)}")
+        for name in ("collect_steps", "collect_envs", "distill_epochs", "distill_buffer_slices", "distill_repeat", "eval_envs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                fail(name, value, "a positive integer")
+        for name in ("pool_size", "expert_iterations", "expert_envs"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
+                fail(name, value, "a positive integer or null")
+        for c, indices in (self.test_robots or {}).items():
+            if c not in CLASSES:
+                fail("test_robots", c, f"keys among {', '.join(CLASSES)}")
+            bad = [i for i in indices if not isinstance(i, int) or not 0 <= i < class_size(c)]
+            if bad or not indices:
+                fail(f"test_robots[{c}]", bad or indices, f"a non-empty list of indices 0..{class_size(c) - 1}")
 
     def pool(self, robot_class: str) -> list[int]:
         """The class's training pool, or its first `pool_size` robots in the seeded order."""
@@ -107,6 +151,10 @@ def load_plan(source: str) -> Plan:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise GenbotError(f"plan {path}: not valid JSON ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise GenbotError(f"plan {path}: not readable ({e})") from None
+    if not isinstance(data, dict):
+        raise GenbotError(f"plan {path}: expected a JSON object of plan fields")
     known = {f.name for f in fields(Plan)}
     unknown = set(data) - known
     if unknown:
@@ -114,7 +162,10 @@ def load_plan(source: str) -> Plan:
     data.setdefault("name", path.stem)
     for key in ("fractions", "data_fractions", "ood_scales", "curves"):
         if key in data:
+            if not isinstance(data[key], list):
+                raise GenbotError(f"plan {path}: {key} {data[key]!r}: expected a list")
             data[key] = tuple(data[key])
-    if "test_robots" in data and set(data["test_robots"]) - set(CLASSES):
-        raise GenbotError(f"plan {path}: test_robots keys must be {', '.join(CLASSES)}")
-    return Plan(**data)
+    try:
+        return Plan(**data)
+    except TypeError as e:  # a list where a number belongs, and the like
+        raise GenbotError(f"plan {path}: {e}") from None

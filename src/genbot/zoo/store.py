@@ -11,7 +11,7 @@ from typing import Any
 
 from genbot.errors import GenbotError
 from genbot.host import machine_line, project_commit
-from genbot.io import atomic_dir, atomic_write_json, read_json
+from genbot.io import atomic_dir, atomic_write_json, read_json, read_jsonl
 
 PREFIX = "zoo:"
 ENTRY = "entry.json"
@@ -181,7 +181,7 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
     robot = str(config["robot"])
     entry_id = expert_id(robot)
     folder, torch_dtype = _target(root, entry_id, dtype, replace)
-    progress = _progress_rows(run / "progress.jsonl")
+    progress = read_jsonl(run / "progress.jsonl")
     with atomic_dir(folder) as tmp:
         meta = export_actor(run, tmp / ACTOR, torch_dtype)
         result = evaluate(ExpertPolicy(tmp / ACTOR), import_robot(robot), robot, num_envs=envs, seed=seed)
@@ -203,20 +203,6 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
 
 def _this_machine() -> str:
     return machine_line() + " (recorded when the entry was added)"
-
-
-def _progress_rows(path: Path) -> list[dict[str, Any]]:
-    import json
-
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue  # a line cut by a kill
-    return rows
 
 
 def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "float16", evaluation: dict[str, Any] | None = None,
