@@ -87,3 +87,38 @@ def test_malformed_files(tmp_path, content, match):
     path.write_text(content)
     with pytest.raises(GenbotError, match=match):
         import_robot(str(path))
+
+
+def test_limits_that_are_not_finite_inverted_or_not_positive_are_refused(dataset, tmp_path):
+    import re
+
+    out, _ = dataset
+    urdf = (out / "quadruped" / "0008" / "robot.urdf").read_text()
+    cases = {
+        "nan": (r'lower="[^"]+"', 'lower="nan"', "limits (nan"),
+        "inverted": (r'lower="[^"]+" upper="[^"]+"', 'lower="1.0" upper="-1.0"', "lower < upper"),
+        "zero_effort": (r'effort="[^"]+"', 'effort="0"', "max torque 0.0"),
+        "negative_velocity": (r'velocity="[^"]+"', 'velocity="-3"', "max velocity -3.0"),
+        "text": (r'effort="[^"]+"', 'effort="strong"', "not a number"),
+    }
+    for name, (pattern, replacement, needle) in cases.items():
+        path = tmp_path / f"{name}.urdf"
+        text, count = re.subn(pattern, replacement, urdf, count=1)
+        assert count == 1, name
+        path.write_text(text)
+        with pytest.raises(GenbotError, match=re.escape(needle)):
+            import_robot(str(path))
+
+
+def test_an_mjcf_without_torque_limits_takes_max_torque(dataset, tmp_path):
+    out, _ = dataset
+    xml = (out / "quadruped" / "0008" / "robot.xml").read_text()
+    path = tmp_path / "no_torques.xml"
+    import re
+
+    bare = re.sub(r"<actuator>.*?</actuator>", "", xml.replace('actuatorfrclimited="true"', 'actuatorfrclimited="false"'), flags=re.S)
+    path.write_text(bare)
+    with pytest.raises(GenbotError, match="pass --max-torque"):
+        import_robot(str(path))
+    robot = import_robot(str(path), max_torque=30.0)
+    assert robot.description.max_torque == [30.0] * 12

@@ -73,15 +73,8 @@ def cmd_stats(args: argparse.Namespace) -> None:
 
 def cmd_describe(args: argparse.Namespace) -> None:
     from genbot.generate.description import GENERAL_CONSTANT_FIELDS, JOINT_DESCRIPTOR_FIELDS
-    from genbot.generate.importer import import_robot, parse_assignments
 
-    robot = import_robot(
-        args.robot,
-        feet=args.feet.split(",") if args.feet else None,
-        nominal=parse_assignments(args.nominal, "--nominal"),
-        robot_class=args.robot_class,
-        max_velocity=args.max_velocity,
-    )
+    robot = _robot(args.robot, args)
     d = robot.description
     if args.json:
         print(json.dumps({**d.to_dict(), **robot.descriptor_dict()}, indent=1))
@@ -129,10 +122,14 @@ def _slug(source: str) -> str:
         return Path(source).stem
 
 
-def _robot(source: str):
-    from genbot.generate.importer import import_robot
+def _robot(source: str, args: argparse.Namespace | None = None):
+    """A robot from an id or file, with the import options (`_add_robot_file_args`) where given."""
+    from genbot.generate.importer import import_robot, parse_assignments
 
-    return import_robot(source)
+    if args is None or not hasattr(args, "feet"):
+        return import_robot(source)
+    return import_robot(source, feet=args.feet.split(",") if args.feet else None, nominal=parse_assignments(args.nominal, "--nominal"),
+                        robot_class=args.robot_class, max_velocity=args.max_velocity, max_torque=args.max_torque)
 
 
 def _progress(console, label: str):
@@ -154,7 +151,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
         raise GenbotError(f"--iterations {args.iterations}: expected 0 or more")
     if args.threads:
         torch.set_num_threads(args.threads)
-    robot = _robot(args.robot)
+    robot = _robot(args.robot, args)
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
         cfg = replace(cfg, mixed_precision=PRECISIONS[args.precision])
@@ -198,7 +195,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from genbot.io import atomic_write_json
 
     policy = _policy(args.policy, args.device)
-    results = [evaluate(policy, _robot(r), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed).summary()
+    results = [evaluate(policy, _robot(r, args), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed).summary()
                for r in args.robots]
     table = Table(title=f"evaluation of {args.policy} (curriculum 1, {args.envs} envs, up to 1000 steps)")
     for col in ("robot", "mean return", "std", "mean length", "fell", "xy error (m/s)"):
@@ -218,7 +215,7 @@ def cmd_collect(args: argparse.Namespace) -> None:
     source = args.robot or policy.robot
     if not source:
         raise GenbotError(f"--robot: {args.expert} does not name its robot; pass --robot")
-    robot = _robot(source)
+    robot = _robot(source, args)
     out = args.out or Path("runs") / "demos" / f"{_slug(source)}.h5"
     cfg = CollectConfig(steps=args.steps, num_envs=args.envs, float16=args.float16, compression=args.compression,
                         backend=args.backend, device=args.device)
@@ -271,7 +268,7 @@ def cmd_play(args: argparse.Namespace) -> None:
     from genbot.experts.play import play
 
     policy = _policy(args.policy, "cpu")
-    out = play(policy, _robot(args.robot), args.video, steps=args.steps, curriculum=args.curriculum)
+    out = play(policy, _robot(args.robot, args), args.video, steps=args.steps, curriculum=args.curriculum)
     print(f"video: {out}")
 
 
@@ -353,10 +350,10 @@ def cmd_study(args: argparse.Namespace) -> None:
 
 def cmd_transfer(args: argparse.Namespace) -> None:
     from genbot.deploy.transfer import GO2_KNEE_PRESET, transfer
-    from genbot.generate.importer import import_robot, parse_assignments
+    from genbot.generate.importer import parse_assignments
 
     policy = _policy(args.policy, "cpu")
-    robot = import_robot(args.robot, feet=args.feet.split(",") if args.feet else None)
+    robot = _robot(args.robot, args)
     configs = [parse_assignments(args.limit_joint, "--limit-joint")] if args.limit_joint else [{}]
     if args.preset == "go2-knees":
         configs = [{}] + list(GO2_KNEE_PRESET)
@@ -393,7 +390,7 @@ def cmd_deploy_sim(args: argparse.Namespace) -> None:
     from genbot.deploy.loop import ControlLoop, SimulatedRobot
     from genbot.policy.export import OnnxPolicyRunner
 
-    robot = _robot(args.robot)
+    robot = _robot(args.robot, args)
     sim = SimulatedRobot(robot)
     loop = ControlLoop(sim, OnnxPolicyRunner(args.onnx), robot, max_speed=args.max_speed)
     command = np.array([args.vx, 0.0, 0.0])
@@ -491,6 +488,26 @@ def cmd_zoo_add_student(args: argparse.Namespace) -> None:
     print(f"{e.id}: {len(e.data['robots'])} training robots -> {e.folder}")
 
 
+class _DefaultsHelp(argparse.HelpFormatter):
+    """Subcommand help that shows each option's default, unless the help text already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.option_strings and action.default not in (None, False, argparse.SUPPRESS) and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+def _add_robot_file_args(p: argparse.ArgumentParser) -> None:
+    """Import options for a robot given as a URDF/MJCF file (ignored for GenBot ids)."""
+    g = p.add_argument_group("robot file import")
+    g.add_argument("--feet", help="comma-separated foot link names (default: lowest leaf links)")
+    g.add_argument("--nominal", help="NAME=ANGLE,... (default: the class's nominal rules)")
+    g.add_argument("--class", dest="robot_class", help="humanoid, quadruped or hexapod (default: from foot count)")
+    g.add_argument("--max-velocity", type=float, help="joint velocity limit for MJCF files that carry none (rad/s)")
+    g.add_argument("--max-torque", type=float, help="torque limit for MJCF joints with no actuator or force range (N m)")
+
+
 def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
     p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
     p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
@@ -516,10 +533,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("describe", help="descriptors of a GenBot id, URDF or MJCF")
     p.add_argument("robot", help="CLASS/INDEX, path/to/robot.urdf or path/to/robot.xml")
-    p.add_argument("--feet", help="comma-separated foot link names (default: lowest leaf links)")
-    p.add_argument("--nominal", help="NAME=ANGLE,... (default: the class's nominal rules)")
-    p.add_argument("--class", dest="robot_class", help="humanoid, quadruped or hexapod (default: from foot count)")
-    p.add_argument("--max-velocity", type=float, help="joint velocity limit for MJCF files that carry none (rad/s)")
+    _add_robot_file_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_describe)
 
@@ -541,6 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precision", choices=PRECISIONS,
                    help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
+    _add_robot_file_args(p)
     p.set_defaults(func=cmd_train_expert)
 
     p = sub.add_parser("evaluate", help="the paper's evaluation protocol for a policy on robots")
@@ -549,6 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, help="write the results here")
     p.add_argument("--seed", type=int, default=1)
     _add_sim_args(p, 256)
+    _add_robot_file_args(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("collect", help="roll out an expert and write its demonstrations (HDF5)")
@@ -559,6 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--float16", action="store_true")
     p.add_argument("--compression", choices=("gzip", "lzf"))
     _add_sim_args(p, 4096)
+    _add_robot_file_args(p)
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser("validate-data", help="check demonstration files")
@@ -622,7 +639,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("--robot", required=True, help="URDF, MJCF or CLASS/INDEX")
-    p.add_argument("--feet", help="comma-separated foot links")
+    _add_robot_file_args(p)
     p.add_argument("--max-speed", type=float, help="cap on every velocity command component (paper: Go2 0.8, H1 0.5)")
     p.add_argument("--limit-joint", help="NAME=FRACTION,...: restrict joints to a fraction of their range")
     p.add_argument("--preset", choices=("go2-knees",), help="the paper's 12 Go2 knee configurations")
@@ -644,6 +661,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vx", type=float, default=0.5)
     p.add_argument("--max-speed", type=float)
     p.add_argument("--fast", action="store_true", help="do not wait for real time")
+    _add_robot_file_args(p)
     p.set_defaults(func=cmd_deploy_sim)
 
     p = sub.add_parser("pipeline", help="the main job: the tiny study end to end, ONNX export, latents, deployment")
@@ -686,7 +704,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", type=Path, required=True)
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--curriculum", type=float, default=0.0, help="randomisation level of the rollout")
+    _add_robot_file_args(p)
     p.set_defaults(func=cmd_play)
+    for command in [*sub.choices.values(), *zoo.choices.values()]:
+        command.formatter_class = _DefaultsHelp
     return parser
 
 

@@ -83,8 +83,11 @@ def _urdf_limits(root: ET.Element, path: Path) -> dict[str, tuple[float, float, 
         name = joint.get("name")
         if limit is None or limit.get("effort") is None or limit.get("velocity") is None:
             raise GenbotError(f"URDF {path}: joint {name!r} has no <limit effort=... velocity=...>")
-        lo, hi = (-math.pi, math.pi) if kind == "continuous" else (float(limit.get("lower", 0)), float(limit.get("upper", 0)))
-        limits[name] = (lo, hi, float(limit.get("effort")), float(limit.get("velocity")))
+        try:
+            lo, hi = (-math.pi, math.pi) if kind == "continuous" else (float(limit.get("lower", 0)), float(limit.get("upper", 0)))
+            limits[name] = (lo, hi, float(limit.get("effort")), float(limit.get("velocity")))
+        except ValueError:
+            raise GenbotError(f"URDF {path}: joint {name!r} has a <limit> value that is not a number") from None
     return limits
 
 
@@ -136,8 +139,10 @@ def import_robot(
     nominal: dict[str, float] | None = None,
     robot_class: str | None = None,
     max_velocity: float | None = None,
+    max_torque: float | None = None,
 ) -> RobotModel:
-    """A RobotModel from a GenBot id, a URDF or an MJCF path."""
+    """A RobotModel from a GenBot id, a URDF or an MJCF path. `max_velocity` / `max_torque` fill in
+    the limits an MJCF does not carry (no velocity limits; a joint without actuator or force range)."""
     if re.match(r"^[a-z]+/\d+$", source) and not Path(source).exists():
         return build_robot(parse_id(source))
     path = Path(source)
@@ -151,6 +156,8 @@ def import_robot(
     is_urdf = xml_root.tag == "robot"
     if is_urdf:
         limits = _urdf_limits(xml_root, path)
+        if limits:  # checked before MuJoCo reads (and warns about) a NaN
+            check_limits(list(limits), *zip(*limits.values()), path)
         spec = _urdf_spec(path, xml_root)
     elif xml_root.tag == "mujoco":
         try:
@@ -181,8 +188,10 @@ def import_robot(
         torque = [limits[n][2] for n in names]
         velocity = [limits[n][3] for n in names]
     else:
-        lower, upper = model.jnt_range[ids, 0].tolist(), model.jnt_range[ids, 1].tolist()
-        torque = _mjcf_torques(model, names, path)
+        limited = model.jnt_limited[ids].astype(bool)  # an unlimited hinge turns freely, as a URDF continuous joint
+        lower = np.where(limited, model.jnt_range[ids, 0], -math.pi).tolist()
+        upper = np.where(limited, model.jnt_range[ids, 1], math.pi).tolist()
+        torque = _mjcf_torques(model, names, path, max_torque)
         if mjcf.VELOCITY_NUMERIC in custom:
             velocity = custom[mjcf.VELOCITY_NUMERIC].tolist()
         elif max_velocity is not None:
@@ -190,6 +199,7 @@ def import_robot(
         else:
             raise GenbotError(f"MJCF {path}: joint velocity limits unknown (MJCF has none): pass --max-velocity")
 
+    check_limits(names, lower, upper, torque, velocity, path)
     nominal = dict(nominal or {})
     unknown = set(nominal) - set(names)
     if unknown:
@@ -242,7 +252,19 @@ def import_robot(
     return RobotModel.from_spec(spec, desc)
 
 
-def _mjcf_torques(model: mujoco.MjModel, names: list[str], path: Path) -> list[float]:
+def check_limits(names: list[str], lower, upper, torque, velocity, path: Path) -> None:
+    """Finite position limits with lower < upper and positive, finite torques and velocities: a NaN
+    or inverted limit would reach d_j and the PD law silently."""
+    for n, lo, hi, t, v in zip(names, lower, upper, torque, velocity):
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise GenbotError(f"robot file {path}: joint {n!r} limits ({lo}, {hi}): expected finite numbers with lower < upper")
+        if not (math.isfinite(t) and t > 0):
+            raise GenbotError(f"robot file {path}: joint {n!r} max torque {t}: expected a positive number")
+        if not (math.isfinite(v) and v > 0):
+            raise GenbotError(f"robot file {path}: joint {n!r} max velocity {v}: expected a positive number")
+
+
+def _mjcf_torques(model: mujoco.MjModel, names: list[str], path: Path, fallback: float | None) -> list[float]:
     out = []
     for name in names:
         j = model.joint(name).id
@@ -251,7 +273,10 @@ def _mjcf_torques(model: mujoco.MjModel, names: list[str], path: Path) -> list[f
             continue
         acts = [a for a in range(model.nu) if model.actuator_trnid[a, 0] == j]
         if not acts:
-            raise GenbotError(f"MJCF {path}: joint {name!r} has no actuator and no actuatorfrcrange (max torque unknown)")
+            if fallback is None:
+                raise GenbotError(f"MJCF {path}: joint {name!r} has no actuator and no actuatorfrcrange (max torque unknown): pass --max-torque")
+            out.append(float(fallback))
+            continue
         a = acts[0]
         limit = model.actuator_forcerange[a, 1] if model.actuator_forcelimited[a] else model.actuator_ctrlrange[a, 1]
         out.append(float(limit))
