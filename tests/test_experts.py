@@ -166,6 +166,15 @@ def test_collect_reads_back_bit_exact_and_resumes(robot, run, tmp_path):
     collect(policy, robot, tmp_path / "b.h5", CollectConfig(steps=150, num_envs=4, float16=True, compression="gzip"), "quadruped/8")
     info = validate(tmp_path / "b.h5")
     assert info["dtype"] == "float16" and info["compression"] == "gzip" and not partial.exists()
+    assert read(tmp_path / "b.h5")["dones"][99].all()  # the resume restarted every episode there
+    # A complete file is reused only for the same request; anything else is one error line.
+    assert collect(policy, robot, tmp_path / "a.h5", cfg, "quadruped/8") == tmp_path / "a.h5"
+    with pytest.raises(GenbotError, match="exists with other settings: robot 'quadruped/8' \\(asked 'hexapod/8'\\)"):
+        collect(policy, robot, tmp_path / "a.h5", cfg, "hexapod/8")
+    with pytest.raises(GenbotError, match="steps 120 \\(asked 60\\).*--overwrite"):
+        collect(policy, robot, tmp_path / "a.h5", CollectConfig(steps=60, num_envs=8), "quadruped/8")
+    collect(policy, robot, tmp_path / "a.h5", CollectConfig(steps=60, num_envs=8), "quadruped/8", overwrite=True)
+    assert validate(tmp_path / "a.h5")["steps"] == 60
 
 
 def test_validate_rejects_truncated_foreign_and_partial_files(tmp_path, robot, run):

@@ -222,7 +222,7 @@ def cmd_collect(args: argparse.Namespace) -> None:
     console = _console()
     with _progress(console, "collect") as progress:
         task = progress.add_task("steps", total=args.steps, status="")
-        collect(policy, robot, out, cfg, source, on_block=lambda step: progress.update(task, completed=step))
+        collect(policy, robot, out, cfg, source, on_block=lambda step: progress.update(task, completed=step), overwrite=args.overwrite)
     info = validate(out)
     sizes = bytes_per_sample(robot.description.num_joints, 2 if args.float16 else 4)
     console.print(f"{out}: {info}; bytes per sample {sizes['genbot']} (paper layout {sizes['paper']}); file {out.stat().st_size} bytes")
@@ -574,6 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="file (default runs/demos/<robot>.h5)")
     p.add_argument("--float16", action="store_true")
     p.add_argument("--compression", choices=("gzip", "lzf"))
+    p.add_argument("--overwrite", action="store_true", help="replace an existing file recorded with other settings")
     _add_sim_args(p, 4096)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_collect)

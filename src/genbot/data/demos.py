@@ -76,25 +76,41 @@ def _create(path: Path, cfg: CollectConfig, robot: RobotModel, source: str, poli
 
 def collect(
     policy: Policy, robot: RobotModel, out: Path, cfg: CollectConfig, source: str,
-    on_block: Callable[[int], None] | None = None,
+    on_block: Callable[[int], None] | None = None, overwrite: bool = False,
 ) -> Path:
-    """Roll out `policy` deterministically at curriculum 1 and write `out` (resuming a partial file)."""
+    """Roll out `policy` deterministically at curriculum 1 and write `out` (resuming a partial file).
+
+    An existing complete file is reused only if it records the same robot, policy, steps, envs and
+    precision; otherwise one error line (or `overwrite`). A resumed partial file continues with
+    fresh episodes, so the last step before the resume is marked done in every env.
+    """
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
-    if out.exists():
+    wanted = {"robot": source, "policy": policy.name, "steps": cfg.steps, "num_envs": cfg.num_envs,
+              "dtype": "float16" if cfg.float16 else "float32"}
+    if out.exists() and not overwrite:
         validate(out)
+        with h5py.File(out, "r") as f:
+            found = {"robot": str(f.attrs["robot"]), "policy": str(f.attrs["policy"]), "steps": int(f.attrs["steps"]),
+                     "num_envs": int(f.attrs["num_envs"]), "dtype": str(f["actions"].dtype)}
+        if found != wanted:
+            diff = ", ".join(f"{k} {found[k]!r} (asked {wanted[k]!r})" for k in wanted if found[k] != wanted[k])
+            raise GenbotError(f"collect {out}: exists with other settings: {diff}; pass --overwrite or choose another --out")
         return out
     start = 0
     if partial.exists():
         try:
             f = h5py.File(partial, "r+")
-            same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"])) == (cfg.steps, cfg.num_envs, source)
-            start = int(f.attrs["steps_written"]) if same else -1
-            if not same:
+            same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"]), str(f.attrs["policy"]),
+                    str(f["actions"].dtype)) == tuple(wanted[k] for k in ("steps", "num_envs", "robot", "policy", "dtype"))
+            start = int(f.attrs["steps_written"]) if same and not overwrite else -1
+            if start > 0:
+                f["dones"][start - 1] = True  # the episodes restart here
+            else:
                 f.close()
         except OSError:
             start = -1
-        if start < 0:
+        if start <= 0:
             partial.unlink()
             start = 0
     out.parent.mkdir(parents=True, exist_ok=True)
