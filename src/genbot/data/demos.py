@@ -80,19 +80,18 @@ def collect(
 ) -> Path:
     """Roll out `policy` deterministically at curriculum 1 and write `out` (resuming a partial file).
 
-    An existing complete file is reused only if it records the same robot, policy, steps, envs and
-    precision; otherwise one error line (or `overwrite`). A resumed partial file continues with
+    An existing complete file is reused only if it records the same robot, steps, envs and precision; otherwise one error line (or `overwrite`). A resumed partial file continues with
     fresh episodes, so the last step before the resume is marked done in every env.
     """
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
-    wanted = {"robot": source, "policy": policy.name, "steps": cfg.steps, "num_envs": cfg.num_envs,
-              "dtype": "float16" if cfg.float16 else "float32"}
+    # The policy is recorded by path, which moves with its folder, so it is not compared.
+    wanted = {"robot": source, "steps": cfg.steps, "num_envs": cfg.num_envs, "dtype": "float16" if cfg.float16 else "float32"}
     if out.exists() and not overwrite:
         validate(out)
         with h5py.File(out, "r") as f:
-            found = {"robot": str(f.attrs["robot"]), "policy": str(f.attrs["policy"]), "steps": int(f.attrs["steps"]),
-                     "num_envs": int(f.attrs["num_envs"]), "dtype": str(f["actions"].dtype)}
+            found = {"robot": str(f.attrs["robot"]), "steps": int(f.attrs["steps"]), "num_envs": int(f.attrs["num_envs"]),
+                     "dtype": str(f["actions"].dtype)}
         if found != wanted:
             diff = ", ".join(f"{k} {found[k]!r} (asked {wanted[k]!r})" for k in wanted if found[k] != wanted[k])
             raise GenbotError(f"collect {out}: exists with other settings: {diff}; pass --overwrite or choose another --out")
@@ -101,8 +100,8 @@ def collect(
     if partial.exists():
         try:
             f = h5py.File(partial, "r+")
-            same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"]), str(f.attrs["policy"]),
-                    str(f["actions"].dtype)) == tuple(wanted[k] for k in ("steps", "num_envs", "robot", "policy", "dtype"))
+            same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"]),
+                    str(f["actions"].dtype)) == tuple(wanted[k] for k in ("steps", "num_envs", "robot", "dtype"))
             start = int(f.attrs["steps_written"]) if same and not overwrite else -1
             if start > 0:
                 f["dones"][start - 1] = True  # the episodes restart here
