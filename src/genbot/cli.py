@@ -337,15 +337,39 @@ def cmd_export(args: argparse.Namespace) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> None:
-    from genbot.study.plan import load_plan
+    from genbot.study.plan import CountPlan, load_plan
     from genbot.study.runner import run_study
 
     plan = load_plan(args.plan)
     console = _console()
-    summary = run_study(plan, args.out, executor=args.executor, workers=args.workers, log=console.print)
+    if isinstance(plan, CountPlan):
+        return _count_study(plan, args, console)
+    if args.from_zoo or args.max_experts is not None or args.experts_only:
+        raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts and --experts-only are for count plans (cpu-quadruped)")
+    out = args.out or Path("runs/study")
+    summary = run_study(plan, out, executor=args.executor, workers=args.workers, log=console.print)
     for point in summary["points"]:
         console.print(f"  {point['curve']:3s} x={point['x']:<6g} return {point['mean_return']:.2f} +- {point['std_return']:.2f}")
-    console.print(f"figure {args.out / 'scaling.png'}, report {args.out / 'report.md'}, points {args.out / 'points.csv'}")
+    console.print(f"figure {out / 'scaling.png'}, report {out / 'report.md'}, points {out / 'points.csv'}")
+
+
+def _count_study(plan, args: argparse.Namespace, console) -> None:
+    from genbot.io import output_dir
+    from genbot.study.campaign import check_zoo, run_campaign
+
+    out = output_dir(args.out or Path("results") / plan.name, "--out")
+    work = output_dir(args.work or Path("runs") / plan.name, "--work")
+    if args.max_experts is not None and args.max_experts < 0:
+        raise GenbotError(f"--max-experts {args.max_experts}: expected 0 or more")
+    summary = run_campaign(plan, out, check_zoo(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
+                           experts_only=args.experts_only, executor=args.executor, workers=args.workers, log=console.print)
+    if args.experts_only:
+        return
+    for point in summary["points"]:
+        console.print(f"  {point['count']:3d} robots ({point['seeds']} seeds): test return {point['mean_return']:.2f} "
+                      f"+- {point['seed_std']:.2f} (zero action {summary['zero_action'] or float('nan'):.2f})")
+    console.print(f"verdict: {summary['verdict']}")
+    console.print(f"figure {out / 'scaling.png'}, report {out / 'report.md'}, points {out / 'points.csv'}")
 
 
 def cmd_transfer(args: argparse.Namespace) -> None:
@@ -631,10 +655,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("study", help="run a scaling-study plan end to end (resumable)")
-    p.add_argument("plan", help="paper, tiny, or a plan JSON file")
-    p.add_argument("--out", type=Path, default=Path("runs/study"))
+    p.add_argument("plan", help="paper, tiny, cpu-quadruped, or a plan JSON file")
+    p.add_argument("--out", type=Path, help="report folder (default: runs/study; count plans: results/PLAN)")
     p.add_argument("--executor", default="local", choices=("local", "ray"))
     p.add_argument("--workers", type=int, default=1)
+    q = p.add_argument_group("count plans (cpu-quadruped): built up on a zoo")
+    q.add_argument("--zoo", type=Path, help="zoo folder the experts and students are read from and added to (default: $GENBOT_ZOO or the repository's zoo/)")
+    q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
+    q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
+    q.add_argument("--max-experts", type=int, help="train at most N missing experts this time (0: none; default: all)")
+    q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
     p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")

@@ -129,6 +129,108 @@ class Plan:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class CountPlan:
+    """An in-class curve over the number of training robots, built up expert by expert on a zoo
+    (`study.campaign`): the CPU-scale study. Training robots are used in `train` order, so every
+    prefix the zoo holds is a usable pool; an expert below `gate` (mean return at c = 1 under the
+    zoo's protocol) is reported and left out of the curve."""
+
+    name: str
+    robot_class: str = "quadruped"
+    train: tuple[int, ...] = CPU_QUADRUPED_TRAIN
+    test: tuple[int, ...] = CPU_QUADRUPED_TEST
+    counts: tuple[int, ...] = (1, 3, 6, 12, 24)
+    seeds: int = 3
+    """Students per count below the full pool, each on a different subset of the passed experts."""
+    data_counts: tuple[int, ...] = (1, 3, 6, 12)
+    """C8: students on this many robots sharing one robot's demonstrations (`collect_steps` x
+    `collect_envs` samples in all), so robot count varies at fixed data volume."""
+    gate: float = 20.0
+    expert_preset: str = "cpu"
+    expert_iterations: int = 1000
+    expert_seed: int = 42
+    expert_envs: int | None = None
+    expert_eval_envs: int = 256
+    collect_steps: int = 600
+    collect_envs: int = 256
+    distill_epochs: int = 8
+    distill_mode: str = "mixed"
+    distill_learning_rate: float = 1e-3
+    distill_buffer_slices: int = 64
+    model: str = "cpu"
+    eval_envs: int = 64
+    """Envs per student evaluation (test and own robots): 24 test robots x 64 envs put the standard
+    error of a student's test mean near 0.3 at a quarter of 256 envs' cost."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        from genbot.experts.config import PRESETS
+        from genbot.generate.variants import class_size
+        from genbot.policy.urma import URMA_PRESETS
+
+        def fail(field_name: str, value: Any, expected: str) -> None:
+            raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
+
+        def positive_ints(values: Any) -> bool:
+            return bool(values) and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in values)
+
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
+            fail("name", self.name, "a non-empty name without '/'")
+        if self.robot_class not in CLASSES:
+            fail("robot_class", self.robot_class, f"one of {', '.join(CLASSES)}")
+        size = class_size(self.robot_class)
+        for split in ("train", "test"):
+            values = getattr(self, split)
+            if not values or len(values) != len(set(values)):
+                fail(split, list(values), "a non-empty list of distinct robot indices")
+            wrong = [v for v in values if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v < size
+                     or splits.split_of(self.robot_class, v) != split]
+            if wrong:
+                fail(split, wrong, f"indices 0..{size - 1} in the paper's {split} split of {self.robot_class} (Table 8)")
+        for field_name in ("counts", "data_counts"):
+            values = getattr(self, field_name)
+            if not positive_ints(values) or max(values) > len(self.train):
+                fail(field_name, list(values), f"positive robot counts up to the {len(self.train)} training robots")
+        for field_name in ("seeds", "expert_iterations", "expert_eval_envs", "collect_steps", "collect_envs", "distill_epochs",
+                           "distill_buffer_slices", "eval_envs"):
+            if not positive_ints([getattr(self, field_name)]):
+                fail(field_name, getattr(self, field_name), "a positive integer")
+        if self.expert_envs is not None and not positive_ints([self.expert_envs]):
+            fail("expert_envs", self.expert_envs, "a positive integer or null")
+        for field_name in ("expert_seed", "seed"):
+            value = getattr(self, field_name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                fail(field_name, value, "a non-negative integer")
+        for field_name in ("gate", "distill_learning_rate"):
+            value = getattr(self, field_name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value:
+                fail(field_name, value, "a number")
+        if self.distill_learning_rate <= 0:
+            fail("distill_learning_rate", self.distill_learning_rate, "a positive number")
+        if self.expert_preset not in PRESETS:
+            fail("expert_preset", self.expert_preset, f"one of {', '.join(PRESETS)}")
+        if self.model not in URMA_PRESETS:
+            fail("model", self.model, f"one of {', '.join(URMA_PRESETS)}")
+        if self.distill_mode not in ("per-robot", "mixed"):
+            fail("distill_mode", self.distill_mode, "per-robot or mixed")
+
+    def robot_ids(self, indices: tuple[int, ...] | list[int]) -> list[str]:
+        return [f"{self.robot_class}/{i:04d}" for i in indices]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+COUNT_PLANS: dict[str, CountPlan] = {
+    "cpu-quadruped": CountPlan(name="cpu-quadruped"),
+}
+"""`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
+for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline for 8
+epochs from 600 x 256 samples per robot (0.96x of its expert on quadruped/11 in 355 s per robot:
+docs/experiments/2026-12-17-zoo-physics-distillation.md)."""
+
+
 PLANS: dict[str, Plan] = {
     "paper": Plan(name="paper"),
     "tiny": Plan(
@@ -141,12 +243,15 @@ PLANS: dict[str, Plan] = {
 }
 
 
-def load_plan(source: str) -> Plan:
+def load_plan(source: str) -> Plan | CountPlan:
+    """A built-in plan by name, or a JSON file of plan fields (a file with `counts` is a CountPlan)."""
     if source in PLANS:
         return PLANS[source]
+    if source in COUNT_PLANS:
+        return COUNT_PLANS[source]
     path = Path(source)
     if not path.is_file():
-        raise GenbotError(f"plan {source}: neither a built-in plan ({', '.join(PLANS)}) nor a file")
+        raise GenbotError(f"plan {source}: neither a built-in plan ({', '.join([*PLANS, *COUNT_PLANS])}) nor a file")
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as e:
@@ -155,17 +260,19 @@ def load_plan(source: str) -> Plan:
         raise GenbotError(f"plan {path}: not readable ({e})") from None
     if not isinstance(data, dict):
         raise GenbotError(f"plan {path}: expected a JSON object of plan fields")
-    known = {f.name for f in fields(Plan)}
+    kind = CountPlan if "counts" in data else Plan
+    known = {f.name for f in fields(kind)}
     unknown = set(data) - known
     if unknown:
         raise GenbotError(f"plan {path}: unknown field(s) {', '.join(sorted(unknown))}")
     data.setdefault("name", path.stem)
-    for key in ("fractions", "data_fractions", "ood_scales", "curves"):
+    lists = ("train", "test", "counts", "data_counts") if kind is CountPlan else ("fractions", "data_fractions", "ood_scales", "curves")
+    for key in lists:
         if key in data:
             if not isinstance(data[key], list):
                 raise GenbotError(f"plan {path}: {key} {data[key]!r}: expected a list")
             data[key] = tuple(data[key])
     try:
-        return Plan(**data)
+        return kind(**data)
     except TypeError as e:  # a list where a number belongs, and the like
         raise GenbotError(f"plan {path}: {e}") from None

@@ -206,8 +206,10 @@ def _this_machine() -> str:
 
 
 def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "float16", evaluation: dict[str, Any] | None = None,
-                replace: bool = False, notes: dict[str, Any] | None = None) -> Entry:
-    """Store a distilled student: safetensors, an ONNX file with dynamic joints, its manifest entry."""
+                replace: bool = False, notes: dict[str, Any] | None = None, onnx: bool = True) -> Entry:
+    """Store a distilled student: safetensors, an ONNX file with dynamic joints (unless `onnx` is
+    False: a study's intermediate students keep the zoo small), its manifest entry. `name` may
+    have one folder level (`cpu-quadruped/n03-s1`)."""
 
     from genbot.policy.export import export_onnx
     from genbot.policy.student import URMAPolicy, export_urma
@@ -217,19 +219,21 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
     best = run / "best.pt" if run.is_dir() else run
     if not best.is_file():
         raise GenbotError(f"student {run}: no best.pt (expected a finished distillation folder)")
-    if not name or "/" in name or name.startswith("."):
-        raise GenbotError(f"student name {name!r}: expected a plain folder name, e.g. quadruped-24")
+    parts = name.split("/")
+    if not name or len(parts) > 2 or any(not p or p.startswith(".") for p in parts):
+        raise GenbotError(f"student name {name!r}: expected a plain folder name, e.g. quadruped-24 or cpu-quadruped/n24-s0")
     entry_id = f"student/{name}"
     folder, torch_dtype = _target(root, entry_id, dtype, replace)
     metrics = read_json(run / "metrics.json", "distillation metrics") if (run / "metrics.json").is_file() else {}
     with atomic_dir(folder) as tmp:
         meta = export_urma(best, tmp / URMA_FILE, torch_dtype)
-        export_onnx(URMAPolicy(tmp / URMA_FILE).model, tmp / ONNX_FILE)
+        if onnx:
+            export_onnx(URMAPolicy(tmp / URMA_FILE).model, tmp / ONNX_FILE)
         data = {
             "id": entry_id, "kind": "student", "robots": meta["robots"], "model_config": meta["model_config"],
             "epoch": meta["epoch"], "val_loss": meta["val_loss"], "distill": {k: v for k, v in metrics.items() if k != "history"},
             "evaluation": evaluation or {}, "machine": _this_machine(), "commit": project_commit(), "dtype": meta["dtype"],
-            "files": {URMA_FILE: _file_record(tmp / URMA_FILE), ONNX_FILE: _file_record(tmp / ONNX_FILE)}, "added": _now(),
+            "files": {f: _file_record(tmp / f) for f in (URMA_FILE, ONNX_FILE) if (tmp / f).is_file()}, "added": _now(),
             **(notes or {}),
         }
         atomic_write_json(tmp / ENTRY, data)

@@ -1,0 +1,256 @@
+"""Run a `CountPlan` on a zoo: experts accumulate in the zoo one by one, students and their
+evaluations join it, and the curve is rebuilt from whatever the zoo holds (issue 25).
+
+Stages, each resumable and each skipped where the zoo already has its result:
+1. experts: the first `max_experts` training robots (in plan order) the zoo lacks are trained and
+   added to the zoo with their evaluation under the zoo's protocol;
+2. the gate: the curve uses the longest prefix of the plan's training order present in the zoo
+   (so a later expert never reshuffles earlier subsets), and of it the experts at or above the gate;
+3. students: per count, `seeds` subsets of the passed experts (disjoint blocks in plan order while
+   they fit, else a seeded draw), plus the C8 students that share one robot's data volume;
+   demonstrations are regenerated from the zoo experts (cheap, never stored), each student is
+   distilled offline, evaluated on the test robots and on its own robots, and stored in the zoo
+   with those evaluations (`student/<plan>/<name>`);
+4. the report (`study.campaign_report`).
+
+`from_zoo` does no training and no evaluation: it rebuilds the report from the zoo's entries and
+the zero-action baseline the zoo keeps at `study/<plan>/baseline.json`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from genbot.errors import GenbotError
+from genbot.io import atomic_write_json, read_json
+from genbot.study.plan import CountPlan
+from genbot.zoo import store
+
+BASELINE = "baseline.json"
+
+
+@dataclass(frozen=True)
+class CurveStudent:
+    """One student of the curve: `curve` C2 (all of each robot's data) or C8 (one robot's data
+    volume shared by `count` robots)."""
+
+    curve: str
+    count: int
+    seed: int
+    robots: tuple[str, ...]
+    data_fraction: float = 1.0
+
+    @property
+    def name(self) -> str:
+        return f"n{self.count:02d}-s{self.seed}" if self.curve == "C2" else f"data-n{self.count:02d}"
+
+    @property
+    def key(self) -> str:
+        """The name plus a hash of what it is trained on: a work folder never mixes two designs."""
+        digest = hashlib.sha256(f"{self.robots}|{self.data_fraction:g}".encode()).hexdigest()[:8]
+        return f"{self.name}-{digest}"
+
+
+def draw_subsets(passed: list[str], count: int, seeds: int, seed: int) -> list[tuple[str, ...]]:
+    """`seeds` different subsets of `count` robots (one when `count` is the whole pool): disjoint
+    blocks of the plan order while they fit, so they stay fixed as the zoo grows; else a seeded
+    draw (kept different from the earlier subsets where the pool allows)."""
+    if count > len(passed):
+        return []
+    if count == len(passed):
+        return [tuple(passed)]
+    subsets: list[tuple[str, ...]] = []
+    rng = np.random.default_rng([seed, count])
+    for s in range(seeds):
+        if (s + 1) * count <= len(passed):
+            subsets.append(tuple(passed[s * count : (s + 1) * count]))
+            continue
+        for _ in range(100):
+            pick = tuple(passed[i] for i in sorted(rng.choice(len(passed), count, replace=False)))
+            if pick not in subsets:
+                break
+        subsets.append(pick)
+    return subsets
+
+
+def design(plan: CountPlan, passed: list[str]) -> list[CurveStudent]:
+    """Every student the passed experts allow: C2 per count and seed, C8 at fixed data volume."""
+    out = [CurveStudent("C2", n, s, robots) for n in plan.counts for s, robots in enumerate(draw_subsets(passed, n, plan.seeds, plan.seed))]
+    for n in plan.data_counts:
+        if 1 < n <= len(passed):
+            out.append(CurveStudent("C8", n, 0, tuple(passed[:n]), 1.0 / n))
+    return out
+
+
+def expert_entries(plan: CountPlan, root: Path) -> tuple[dict[str, store.Entry], list[str]]:
+    """The zoo's experts for the plan's longest trained prefix, and the plan robots the zoo holds
+    beyond that prefix (reported, not used)."""
+    have: dict[str, store.Entry] = {}
+    for rid in plan.robot_ids(plan.train):
+        entry_id = store.expert_id(rid)
+        if (root / entry_id / store.ENTRY).is_file():
+            have[rid] = store.get(entry_id, root)
+    prefix: dict[str, store.Entry] = {}
+    for rid in plan.robot_ids(plan.train):
+        if rid not in have:
+            break
+        prefix[rid] = have[rid]
+    return prefix, [r for r in have if r not in prefix]
+
+
+def expert_return(entry: store.Entry) -> float:
+    return float(entry.data["evaluation"]["mean_return"])
+
+
+def train_missing(plan: CountPlan, root: Path, work: Path, max_experts: int | None, executor: str, workers: int,
+                  log: Callable[[str], None]) -> None:
+    """Train the next `max_experts` (None: all) training robots the zoo lacks, in plan order, and
+    add each to the zoo as it finishes (a stop after any expert leaves a usable zoo)."""
+    from genbot.experts.fanout import run_experts, run_folder
+
+    missing = [r for r in plan.robot_ids(plan.train) if not (root / store.expert_id(r) / store.ENTRY).is_file()]
+    todo = missing if max_experts is None else missing[:max_experts]
+    if not todo:
+        return
+    log(f"stage 1/4: training {len(todo)} of {len(missing)} missing experts ({plan.expert_preset}, {plan.expert_iterations} iterations)")
+
+    def added(row: dict[str, Any]) -> None:
+        if row["status"].startswith("failed"):
+            log(f"  {row['robot']}: {row['status']}")
+            return
+        entry = store.add_expert(run_folder(work / "experts", row["robot"]), root, envs=plan.expert_eval_envs)
+        log(f"  {entry.id}: {expert_return(entry):.2f} of 60 (gate {plan.gate:g})")
+
+    run_experts(todo, work / "experts", plan.expert_preset, executor, workers=workers, iterations=plan.expert_iterations,
+                num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
+
+
+def _record(result) -> dict[str, float]:
+    s = result.summary()
+    return {k: s[k] for k in ("mean_return", "std_return", "fall_fraction", "mean_length")}
+
+
+def protocol(plan: CountPlan) -> dict[str, Any]:
+    return {"curriculum": 1.0, "max_steps": 1000, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
+
+
+def _evaluate_all(policy, robots: list[str], cache: Path, plan: CountPlan) -> dict[str, dict[str, float]]:
+    """One record per robot, each cached as it finishes (a killed evaluation resumes)."""
+    from genbot.experts.evaluate import evaluate
+    from genbot.generate.importer import import_robot
+
+    out = {}
+    for rid in robots:
+        path = cache / f"{rid.replace('/', '_')}.json"
+        if not path.is_file():
+            atomic_write_json(path, _record(evaluate(policy, import_robot(rid), rid, num_envs=plan.eval_envs, seed=plan.seed + 1)))
+        out[rid] = read_json(path)
+    return out
+
+
+def baseline(plan: CountPlan, root: Path, work: Path, from_zoo: bool) -> dict[str, Any] | None:
+    """The zero-action (nominal pose) policy on the test robots, kept in the zoo beside the students."""
+    from genbot.experts.policy import NominalPosePolicy
+
+    path = root / "study" / plan.name / BASELINE
+    tests = plan.robot_ids(plan.test)
+    if path.is_file():
+        data = read_json(path, "study baseline")
+        if data.get("protocol") == protocol(plan) and set(tests) <= set(data.get("test", {})):
+            return data
+    if from_zoo:
+        return None
+    data = {"policy": "nominal pose (zero action)", "protocol": protocol(plan),
+            "test": _evaluate_all(NominalPosePolicy(), tests, work / "evals" / "baseline", plan)}
+    atomic_write_json(path, data)
+    return data
+
+
+def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.Entry | None:
+    """The zoo's entry for this student if it was trained on the same robots and data and evaluated
+    on every test robot under this plan's protocol."""
+    folder = root / "student" / plan.name / student.name
+    if not (folder / store.ENTRY).is_file():
+        return None
+    entry = store.get(f"student/{plan.name}/{student.name}", root)
+    evaluation = entry.data.get("evaluation", {})
+    same = (tuple(entry.data.get("robots", ())) == student.robots and entry.data.get("data_fraction") == student.data_fraction
+            and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})))
+    return entry if same else None
+
+
+def train_student(plan: CountPlan, student: CurveStudent, root: Path, work: Path, largest: bool,
+                  log: Callable[[str], None]) -> store.Entry:
+    """Demonstrations from the zoo experts, offline distillation, evaluation, zoo entry."""
+    from genbot.data.demos import CollectConfig, collect
+    from genbot.distill.train import DistillConfig, distill
+    from genbot.generate.importer import import_robot
+    from genbot.policy.student import URMAPolicy
+    from genbot.policy.urma import URMA_PRESETS
+
+    files = []
+    for rid in student.robots:
+        path = work / "demos" / f"{rid.replace('/', '_')}.h5"
+        expert = store.load_policy(f"{store.PREFIX}{store.expert_id(rid)}", root=root)
+        files.append(collect(expert, import_robot(rid), path, CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs,
+                                                                             seed=plan.seed + 7), rid))
+    folder = work / "students" / student.key
+    if not (folder / "metrics.json").is_file():
+        cfg = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+                            buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                            seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
+        distill(files, folder, cfg, resume=(folder / "latest.pt").exists())
+    policy = URMAPolicy(folder / "best.pt")
+    cache = work / "evals" / student.key
+    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), cache, plan),
+                  "train": _evaluate_all(policy, list(student.robots), cache, plan)}
+    notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
+             "data_fraction": student.data_fraction}
+    return store.add_student(folder, f"{plan.name}/{student.name}", root, evaluation=evaluation, replace=True, notes=notes,
+                             onnx=largest)
+
+
+def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
+                 max_experts: int | None = None, experts_only: bool = False, executor: str = "local", workers: int = 1,
+                 log: Callable[[str], None] = print) -> dict[str, Any]:
+    from genbot.study.campaign_report import write_outputs
+
+    root = Path(root or store.default_root())
+    work = Path(work or Path("runs") / plan.name)
+    if not from_zoo and max_experts != 0:
+        train_missing(plan, root, work, max_experts, executor, workers, log)
+    experts, beyond = expert_entries(plan, root)
+    passed = [r for r, e in experts.items() if expert_return(e) >= plan.gate]
+    log(f"stage 2/4: {len(experts)} experts in the zoo for this plan's order, {len(passed)} at or above the gate {plan.gate:g}"
+        + (f"; {len(beyond)} more beyond the first missing one, unused: {', '.join(beyond)}" if beyond else ""))
+    if experts_only:
+        return {"experts": len(experts), "passed": len(passed)}
+    students = design(plan, passed)
+    largest = max((s.count for s in students if s.curve == "C2"), default=0)
+    log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
+    entries: dict[str, store.Entry] = {}
+    for student in students:
+        entry = _student_entry(plan, student, root)
+        if entry is None and not from_zoo:
+            entry = train_student(plan, student, root, work, student.curve == "C2" and student.count == largest, log)
+            test = entry.data["evaluation"]["test"]
+            log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
+        if entry is not None:
+            entries[student.name] = entry
+    missing = [s.name for s in students if s.name not in entries]
+    if missing:
+        log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
+    log("stage 4/4: report")
+    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, root, work, from_zoo))
+
+
+def check_zoo(root: Path | None) -> Path:
+    root = Path(root or store.default_root())
+    if root.exists() and not root.is_dir():
+        raise GenbotError(f"--zoo {root}: is a file; expected a zoo folder")
+    return root

@@ -1,0 +1,245 @@
+"""The count study's outputs: `points.csv`, `results.json`, `scaling.png` and `report.md`.
+
+A point is a count n of training robots: the mean over its students (one per seed, each a
+different subset) of the student's mean return over the test robots. The law y = a n^b is fitted
+in log-log space; its 95 % intervals come from 1000 bootstrap draws that resample the test robots
+and, within each count, the seeds. The verdict reads b's interval: above zero "rises", below
+"falls", within +-0.1 of zero "flat", otherwise "inconclusive"; fewer than three counts is
+"inconclusive" whatever b is.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from genbot.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from genbot.study.report import fit_power_law
+
+BOOTSTRAP = 1000
+FLAT = 0.1
+
+
+def _robot_traits(rid: str) -> dict[str, Any]:
+    from genbot.generate.variants import parse_id
+
+    v = parse_id(rid)
+    return {"knees": v.knees, "limit": v.joint_limit.name, "geometry": v.geometry.name}
+
+
+def _mean_test(entry, tests: list[str]) -> np.ndarray:
+    return np.array([entry.data["evaluation"]["test"][t]["mean_return"] for t in tests])
+
+
+def bootstrap(matrices: dict[int, np.ndarray], seed: int) -> dict[str, Any]:
+    """Fit and intervals over counts; `matrices[n]` is [seeds, test robots]."""
+    counts = sorted(matrices)
+    x = np.array(counts, dtype=float)
+    y = np.array([matrices[n].mean() for n in counts])
+    out: dict[str, Any] = {"a": None, "b": None, "a_ci95": None, "b_ci95": None, "margin": None, "margin_ci95": None}
+    if counts and counts[-1] > counts[0]:
+        out["margin"] = float(y[-1] - y[0])
+    best = fit_power_law(x, y)
+    if best is not None:
+        out["a"], out["b"] = best
+    rng = np.random.default_rng(seed)
+    robots = matrices[counts[0]].shape[1] if counts else 0
+    fits, margins = [], []
+    for _ in range(BOOTSTRAP if counts else 0):
+        r = rng.integers(0, robots, robots)
+        ys = np.array([m[rng.integers(0, len(m), len(m))][:, r].mean() for m in (matrices[n] for n in counts)])
+        margins.append(ys[-1] - ys[0])
+        fit = fit_power_law(x, ys)
+        if fit is not None:
+            fits.append(fit)
+    if fits and best is not None:
+        lo, hi = np.percentile(np.array(fits), [2.5, 97.5], axis=0)
+        out["a_ci95"], out["b_ci95"] = [float(lo[0]), float(hi[0])], [float(lo[1]), float(hi[1])]
+    if out["margin"] is not None:
+        out["margin_ci95"] = [float(v) for v in np.percentile(margins, [2.5, 97.5])]
+    return out
+
+
+def verdict(fit: dict[str, Any], counts: list[int], passed: int) -> str:
+    if len(counts) < 3 or fit["b_ci95"] is None:
+        return (f"inconclusive: {len(counts)} point(s) on the curve (counts {', '.join(map(str, counts)) or 'none'}) from "
+                f"{passed} passed experts; a trend needs at least 3")
+    lo, hi = fit["b_ci95"]
+    if lo > 0:
+        return f"rises: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] excludes zero"
+    if hi < 0:
+        return f"falls: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] lies below zero"
+    if max(abs(lo), abs(hi)) < FLAT:
+        return f"flat: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] within +-{FLAT:g} of zero"
+    return f"inconclusive: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] includes zero"
+
+
+def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
+    tests = plan.robot_ids(plan.test)
+    expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
+                    "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
+                    "passed": r in passed} for r, e in experts.items()]
+    expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
+    rows, matrices, data_curve = [], {}, {}
+    for s in students:
+        entry = entries.get(s.name)
+        if entry is None:
+            continue
+        test = _mean_test(entry, tests)
+        own = np.array([entry.data["evaluation"]["train"][r]["mean_return"] for r in s.robots])
+        ceiling = float(np.mean([expert_return[r] for r in s.robots]))
+        rows.append({"curve": s.curve, "count": s.count, "seed": s.seed, "student": entry.id, "data_fraction": s.data_fraction,
+                     "robots": list(s.robots), "test_mean": float(test.mean()), "test_std": float(test.std()),
+                     "own_mean": float(own.mean()), "own_experts_mean": ceiling, "own_ratio": float(own.mean() / ceiling)})
+        if s.curve == "C2":
+            matrices.setdefault(s.count, []).append(test)
+        else:
+            data_curve[s.count] = float(test.mean())
+    matrices = {n: np.array(v) for n, v in sorted(matrices.items())}
+    if data_curve and 1 in matrices:  # one robot with all its data is C8's first point as well
+        data_curve[1] = float(matrices[1][0].mean())
+    data_curve = dict(sorted(data_curve.items()))
+    points = [{"count": n, "seeds": len(m), "mean_return": float(m.mean()), "seed_std": float(m.mean(1).std()),
+               "per_seed": [float(v) for v in m.mean(1)], "per_robot": [float(v) for v in m.mean(0)]} for n, m in matrices.items()]
+    fit = bootstrap(matrices, plan.seed)
+    counts = list(matrices)
+    ceiling = float(np.mean([expert_return[r] for r in passed])) if passed else None
+    largest = counts[-1] if counts else None
+    per_robot = []
+    for i, t in enumerate(tests):
+        row = {"robot": t, **_robot_traits(t), "zero_action": base["test"][t]["mean_return"] if base else None}
+        if largest is not None:
+            row[f"n{largest}"] = float(matrices[largest][:, i].mean())
+            row["n1"] = float(matrices[counts[0]][:, i].mean())
+            falls = [entries[s.name].data["evaluation"]["test"][t]["fall_fraction"] for s in students
+                     if s.curve == "C2" and s.count == largest and s.name in entries]
+            row[f"n{largest}_fall_fraction"] = float(np.mean(falls))
+        per_robot.append(row)
+    zero = float(np.mean([base["test"][t]["mean_return"] for t in tests])) if base else None
+    own = [r["own_ratio"] for r in rows if r["curve"] == "C2"]
+    return {
+        "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
+        "gate": {"threshold": plan.gate, "trained": len(experts), "passed": len(passed),
+                 "pass_rate": len(passed) / len(experts) if experts else None},
+        "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
+        "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
+        "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
+        "per_robot": per_robot, "protocol": base["protocol"] if base else None,
+    }
+
+
+def figure(summary: dict[str, Any], path: Path) -> None:
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.5))
+    jitter = np.random.default_rng(0)
+    for p in summary["points"]:  # each test robot (mean over seeds), faint, behind the means
+        ax.scatter(p["count"] * np.exp(jitter.uniform(-0.08, 0.08, len(p["per_robot"]))), p["per_robot"], color="gray", alpha=0.2, s=8)
+    for row in summary["students"]:
+        if row["curve"] == "C2":
+            ax.scatter([row["count"]], [row["test_mean"]], color="tab:blue", alpha=0.4, s=18)
+    counts = [p["count"] for p in summary["points"]]
+    if counts:
+        means = [p["mean_return"] for p in summary["points"]]
+        ax.errorbar(counts, means, yerr=[p["seed_std"] for p in summary["points"]], marker="o", capsize=3, color="tab:blue",
+                    label="students (mean over seeds; dots: each seed)")
+        fit = summary["fit"]
+        if fit["b"] is not None:
+            xs = np.geomspace(min(counts), max(counts), 50)
+            ax.plot(xs, fit["a"] * xs ** fit["b"], "--", color="tab:blue", alpha=0.7, label=f"fit a n^b, b = {fit['b']:.3f}")
+    for value, style, label in ((summary["zero_action"], ":", "zero action"), (summary["expert_ceiling"], "-.", "experts on own robots")):
+        if value is not None:
+            ax.axhline(value, linestyle=style, color="gray", label=f"{label} ({value:.1f})")
+    for axis in (ax, bx):
+        axis.set_xscale("log")
+        axis.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xticks(counts or [1])
+    ax.set_xlabel("training robots (log scale)")
+    ax.set_ylabel("mean return on the test robots (of 60)")
+    ax.set_title(f"C2 quadruped -> quadruped ({len(summary['per_robot'])} test robots)")
+    ax.legend(fontsize=8)
+    data = summary["data_curve"]
+    if data:
+        ns = sorted(int(n) for n in data)
+        full = {p["count"]: p["per_seed"][0] for p in summary["points"]}
+        bx.plot(ns, [data[n] for n in ns], "o-", label="one robot's data shared by n robots (C8)")
+        bx.plot([n for n in ns if n in full], [full[n] for n in ns if n in full], "s--", label="n robots, all their data (C2, seed 0)")
+        bx.set_xticks(ns)
+        bx.legend(fontsize=8)
+    bx.set_xlabel("training robots (log scale)")
+    bx.set_title("robot diversity at fixed data volume")
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _f(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    plan, gate, fit = summary["plan"], summary["gate"], summary["fit"]
+    lines = [f"# Embodiment scaling, measured: plan `{plan['name']}`", "",
+             f"**Verdict: {summary['verdict']}.**", "", "![scaling](scaling.png)", "",
+             f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "
+             f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); their mean on their own robots (the ceiling) "
+             f"{_f(summary['expert_ceiling'])}.",
+             f"- Zero action (nominal pose) on the {len(plan['test'])} test robots: {_f(summary['zero_action'])}.",
+             f"- Students on their own training robots keep {_f(summary['own_robot_ratio'])}x of their experts (mean over C2 students).",
+             f"- The largest student on the test robots: {_f(summary['largest_over_ceiling'])}x the experts' ceiling.",
+             f"- Largest minus smallest count on the test robots: {_f(fit['margin'])}"
+             + (f" (95 % interval [{fit['margin_ci95'][0]:.2f}, {fit['margin_ci95'][1]:.2f}])" if fit["margin_ci95"] else ""),
+             f"- Fit y = a n^b: a = {_f(fit['a'])}, b = {_f(fit['b'], 3)}"
+             + (f", b's 95 % interval [{fit['b_ci95'][0]:.3f}, {fit['b_ci95'][1]:.3f}]" if fit["b_ci95"] else "")
+             + f" ({BOOTSTRAP} bootstrap draws over test robots and seeds).",
+             "", f"Protocol: {summary['protocol']}." if summary["protocol"] else "", "",
+             "## The curve (C2)", "", "| robots | seeds | mean test return | sd over seeds | per seed |", "|---|---|---|---|---|"]
+    lines += [f"| {p['count']} | {p['seeds']} | {p['mean_return']:.2f} | {p['seed_std']:.2f} | {', '.join(f'{v:.2f}' for v in p['per_seed'])} |"
+              for p in summary["points"]]
+    if summary["data_curve"]:
+        lines += ["", "## Robot diversity at fixed data (C8)", "",
+                  f"One robot's demonstrations ({plan['collect_steps']} x {plan['collect_envs']} samples) shared by n robots.", "",
+                  "| robots | mean test return |", "|---|---|"]
+        lines += [f"| {n} | {v:.2f} |" for n, v in sorted(summary["data_curve"].items())]
+    lines += ["", "## Students", "", "| student | curve | robots | data | test mean | own robots | own experts | ratio |",
+              "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
+              f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
+    lines += ["", "## Experts (the gate)", "", "| robot | knees | knee limit | geometry | return | s.e. | fell | in the curve |",
+              "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['mean_return']:.2f} | {e['stderr']:.2f} | "
+              f"{e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |" for e in summary["experts"]]
+    if summary["beyond_prefix"]:
+        lines += ["", f"In the zoo but after the first missing expert of the plan's order (unused): {', '.join(summary['beyond_prefix'])}."]
+    keys = [k for k in (summary["per_robot"][0] if summary["per_robot"] else {}) if k.startswith("n") and not k.endswith("fraction")]
+    lines += ["", "## Test robots", "", "| robot | knees | knee limit | geometry | zero action | " + " | ".join(keys) + " |",
+              "|---|---|---|---|---|" + "---|" * len(keys)]
+    lines += [f"| {r['robot']} | {r['knees']} | {r['limit']} | {r['geometry']} | {_f(r['zero_action'])} | "
+              + " | ".join(_f(r[k]) for k in keys) + " |" for r in summary["per_robot"]]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(plan, out: Path, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
+    summary = summarize(plan, experts, passed, beyond, students, entries, base)
+    buffer = io.StringIO()
+    fields = ["curve", "count", "seed", "student", "data_fraction", "test_mean", "test_std", "own_mean", "own_experts_mean", "own_ratio"]
+    writer = csv.DictWriter(buffer, fieldnames=fields, extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(summary["students"])
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "points.csv", buffer.getvalue())
+    atomic_write_json(out / "results.json", summary)
+    figure(summary, out / "scaling.png")
+    atomic_write_text(out / "report.md", markdown(summary))
+    return summary

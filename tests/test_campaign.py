@@ -1,0 +1,98 @@
+"""The count study on a zoo (issue 25): experts added one by one, the gate, students stored with their
+evaluations, and a report rebuilt from the zoo alone."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from genbot.study.campaign import CurveStudent, design, draw_subsets
+from genbot.study.campaign_report import bootstrap, verdict
+from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
+
+MINI = {
+    "name": "mini", "train": [11, 179], "test": [8], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
+    "expert_iterations": 2, "expert_envs": 32, "expert_eval_envs": 8, "collect_steps": 40, "collect_envs": 16,
+    "distill_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8,
+}
+
+
+def genbot(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "genbot.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_subsets_are_disjoint_blocks_that_stay_fixed_as_the_zoo_grows():
+    pool = [f"quadruped/{i:04d}" for i in COUNT_PLANS["cpu-quadruped"].train]
+    assert draw_subsets(pool[:12], 3, 3, 0) == draw_subsets(pool[:30], 3, 3, 0) == [tuple(pool[0:3]), tuple(pool[3:6]), tuple(pool[6:9])]
+    assert draw_subsets(pool[:12], 12, 3, 0) == [tuple(pool[:12])]  # the full pool: one student
+    assert draw_subsets(pool[:5], 6, 3, 0) == []
+    drawn = draw_subsets(pool[:20], 12, 3, 0)  # 3 x 12 > 20: a seeded draw, all different
+    assert len(set(drawn)) == 3 and all(len(set(s)) == 12 for s in drawn)
+    plan = CountPlan(name="x", counts=(1, 3, 6, 12, 24), data_counts=(1, 3, 6))
+    students = design(plan, pool[:12])
+    assert [s.name for s in students if s.curve == "C2"] == ["n01-s0", "n01-s1", "n01-s2", "n03-s0", "n03-s1", "n03-s2",
+                                                              "n06-s0", "n06-s1", "n06-s2", "n12-s0"]
+    c8 = [s for s in students if s.curve == "C8"]
+    assert [(s.count, s.data_fraction) for s in c8] == [(3, 1 / 3), (6, 1 / 6)] and c8[0].robots == tuple(pool[:3])
+    assert CurveStudent("C2", 1, 0, ("a",)).key != CurveStudent("C2", 1, 0, ("b",)).key
+
+
+def test_the_fit_sees_a_rising_curve_and_a_flat_one():
+    rng = np.random.default_rng(0)
+    robots = rng.uniform(0.5, 1.5, 24)  # per-robot difficulty, shared by every count
+    rising = {n: np.array([robots * 5 * n ** 0.3 + rng.normal(0, 0.2, 24) for _ in range(3)]) for n in (1, 3, 6, 12)}
+    fit = bootstrap(rising, 0)
+    assert 0.2 < fit["b"] < 0.4 and fit["b_ci95"][0] > 0 and verdict(fit, [1, 3, 6, 12], 12).startswith("rises")
+    assert fit["margin_ci95"][0] > 0
+    flat = {n: np.array([robots * 5 + rng.normal(0, 0.2, 24) for _ in range(3)]) for n in (1, 3, 6, 12)}
+    assert verdict(bootstrap(flat, 0), [1, 3, 6, 12], 12).startswith("flat")
+    assert verdict(bootstrap({1: rising[1], 3: rising[3]}, 0), [1, 3], 3).startswith("inconclusive")
+
+
+@pytest.mark.parametrize(
+    "override,needle",
+    [({"train": [8]}, "train split"), ({"test": [11]}, "test split"), ({"counts": [0]}, "counts"), ({"counts": [99]}, "counts"),
+     ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct")],
+)
+def test_a_bad_count_plan_is_one_line(tmp_path, override, needle):
+    (tmp_path / "plan.json").write_text(json.dumps({**MINI, **override}))
+    r = genbot("study", "plan.json", "--zoo", "zoo", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]
+
+
+@pytest.mark.slow
+def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
+    (tmp_path / "plan.json").write_text(json.dumps(MINI))
+    assert isinstance(load_plan(str(tmp_path / "plan.json")), CountPlan)
+    common = ("--zoo", "zoo", "--work", "work")
+    r = genbot("study", "plan.json", *common, "--max-experts", "1", "--experts-only", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "zoo/expert/quadruped/0011/entry.json").is_file() and not (tmp_path / "zoo/expert/quadruped/0179").exists()
+    assert "1 experts in the zoo" in r.stdout
+    r = genbot("study", "plan.json", *common, "--out", "report", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "report/results.json").read_text())
+    assert summary["gate"] == {"threshold": -100, "trained": 2, "passed": 2, "pass_rate": 1.0}
+    assert [p["count"] for p in summary["points"]] == [1, 2] and summary["points"][0]["seeds"] == 2
+    assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
+    students = {s["student"] for s in summary["students"]}
+    assert students == {"student/mini/n01-s0", "student/mini/n01-s1", "student/mini/n02-s0", "student/mini/data-n02"}
+    largest = json.loads((tmp_path / "zoo/student/mini/n02-s0/entry.json").read_text())
+    assert "urma.onnx" in largest["files"] and largest["robots"] == ["quadruped/0011", "quadruped/0179"]
+    assert "urma.onnx" not in json.loads((tmp_path / "zoo/student/mini/n01-s0/entry.json").read_text())["files"]
+    for name in ("points.csv", "scaling.png", "report.md"):
+        assert (tmp_path / "report" / name).stat().st_size > 0
+    assert "Verdict: inconclusive" in (tmp_path / "report/report.md").read_text()
+    r = genbot("zoo", "verify", "--zoo", "zoo", cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.count(" ok") >= 6, r.stdout
+
+    # A fresh clone with the zoo: no training, no evaluation, the same figures.
+    r = genbot("study", "plan.json", "--zoo", "zoo", "--work", "fresh", "--out", "again", "--from-zoo", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    again = json.loads((tmp_path / "again/results.json").read_text())
+    assert not (tmp_path / "fresh").exists()
+    assert again["points"] == summary["points"] and again["fit"] == summary["fit"] and again["zero_action"] == summary["zero_action"]
