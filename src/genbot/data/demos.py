@@ -13,6 +13,7 @@ resumes from the last complete 100-step block of the partial file.
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,7 @@ from typing import Callable
 import h5py
 import numpy as np
 
+from genbot import spec
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.policy import Policy
@@ -36,8 +38,8 @@ PER_ROBOT = ("joint_descriptors", "general_constants")
 
 def bytes_per_sample(num_joints: int, float_bytes: int = 4) -> dict[str, int]:
     """Observation + action bytes of one (step, env) sample in this layout and in the paper's."""
-    ours = float_bytes * (3 * num_joints + 9 + num_joints) + 1  # + done flag
-    paper = float_bytes * (21 * num_joints + 20 + num_joints)
+    ours = float_bytes * (spec.JOINT_OBS_DIM * num_joints + spec.GENERAL_VARYING_DIM + num_joints) + 1  # + done flag
+    paper = float_bytes * ((spec.JOINT_OBS_DIM + spec.DESCRIPTOR_DIM) * num_joints + spec.GENERAL_DIM + num_joints)
     return {"genbot": ours, "paper": paper}
 
 
@@ -62,8 +64,9 @@ def _create(path: Path, cfg: CollectConfig, robot: RobotModel, source: str, poli
         schema=SCHEMA, schema_version=SCHEMA_VERSION, robot=source, robot_class=robot.description.robot_class,
         num_joints=j, steps=cfg.steps, num_envs=cfg.num_envs, steps_written=0, policy=policy_name,
         joint_names=np.array(robot.description.joint_names, dtype=h5py.string_dtype()), seed=cfg.seed,
+        observation_layout=json.dumps(spec.layout()),
     )
-    shapes = {"joint_obs": (j, 3), "general_obs": (9,), "actions": (j,), "dones": ()}
+    shapes = {"joint_obs": (j, spec.JOINT_OBS_DIM), "general_obs": (spec.GENERAL_VARYING_DIM,), "actions": (j,), "dones": ()}
     for name, tail in shapes.items():
         f.create_dataset(
             name, shape=(cfg.steps, cfg.num_envs, *tail), dtype=bool if name == "dones" else dtype,
@@ -165,7 +168,7 @@ def validate(path: Path) -> dict[str, object]:
             steps, envs, j = int(f.attrs["steps"]), int(f.attrs["num_envs"]), int(f.attrs["num_joints"])
             if int(f.attrs["steps_written"]) != steps:
                 raise GenbotError(f"dataset {path}: incomplete ({int(f.attrs['steps_written'])} of {steps} steps written)")
-            expected = {"joint_obs": (steps, envs, j, 3), "general_obs": (steps, envs, 9), "actions": (steps, envs, j),
+            expected = {"joint_obs": (steps, envs, j, spec.JOINT_OBS_DIM), "general_obs": (steps, envs, spec.GENERAL_VARYING_DIM), "actions": (steps, envs, j),
                         "dones": (steps, envs), "joint_descriptors": (j, 18), "general_constants": (11,)}
             for name, shape in expected.items():
                 if f[name].shape != shape:

@@ -18,8 +18,7 @@ from typing import Callable, Protocol
 import mujoco
 import numpy as np
 
-from genbot.envs.limits import apply_joint_limits
-from genbot.envs.locomotion import ACTION_SCALE, ANG_VEL_SCALE, Q_SCALE, QD_SCALE
+from genbot import spec
 from genbot.generate.robot import RobotModel
 
 
@@ -108,6 +107,13 @@ class ControlLoop:
         self.previous[:] = 0.0
         self.robot.send(self.nominal.astype(np.float64), self.kp, self.kd)
 
+    def observe(self, state: RobotState, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The policy's `joint_obs` [J, 3] and `general_obs` [20] of a measured state (`genbot.spec`)."""
+        joint_obs = spec.joint_obs(spec.joint_position(state.q, self.nominal), spec.joint_velocity(state.qd),
+                                   spec.previous_action(self.previous))
+        varying = spec.general_varying(spec.angular_velocity(state.angular_velocity), command, state.gravity)
+        return joint_obs.astype(np.float32), spec.general_obs(varying, self.constants).astype(np.float32)
+
     def tick(self, command: np.ndarray) -> None:
         state = self.robot.read_state()
         self.report.steps += 1
@@ -117,14 +123,13 @@ class ControlLoop:
         command = np.asarray(command, dtype=np.float32)
         if self.max_speed is not None:
             command = np.clip(command, -self.max_speed, self.max_speed)
-        joint_obs = np.stack([(state.q - self.nominal) / Q_SCALE, state.qd / QD_SCALE, self.previous / ACTION_SCALE], -1)
-        general = np.concatenate([np.clip(state.angular_velocity / ANG_VEL_SCALE, -1, 1), command, state.gravity, self.constants])
-        actions = np.asarray(self.policy(self.d, joint_obs[None].astype(np.float32), general[None].astype(np.float32)))[0]
+        joint_obs, general = self.observe(state, command)
+        actions = np.asarray(self.policy(self.d, joint_obs[None], general[None]))[0]
         if not np.isfinite(actions).all():
             return self.hold()
-        actions = np.clip(actions, -10.0, 10.0)
-        targets, kp, kd = apply_joint_limits(state.q, self.nominal + self.sigma * actions, self.lower, self.upper,
-                                             self.restricted, self.kp, self.kd)
+        actions = spec.clip_actions(actions)
+        targets, kp, kd = spec.apply_joint_limits(state.q, spec.joint_targets(self.nominal, self.sigma, actions), self.lower,
+                                                  self.upper, self.restricted, self.kp, self.kd)
         self.previous = actions.astype(np.float32)
         self.robot.send(targets.astype(np.float64), kp, kd)
 

@@ -25,6 +25,7 @@ import h5py
 import numpy as np
 import torch
 
+from genbot import spec
 from genbot.data.demos import validate
 from genbot.errors import GenbotError
 
@@ -36,8 +37,8 @@ class RobotData:
     num_joints: int
     steps: int
     num_envs: int
-    joint_descriptors: torch.Tensor  # [J, 18]
-    general_constants: torch.Tensor  # [11]
+    joint_descriptors: torch.Tensor  # [J, spec.DESCRIPTOR_DIM]
+    general_constants: torch.Tensor  # [spec.GENERAL_CONSTANT_DIM]
 
 
 @dataclass(frozen=True)
@@ -129,7 +130,7 @@ class SliceLoader:
         joint = torch.from_numpy(np.asarray(f["joint_obs"][window], dtype=np.float32)).flatten(0, 1)
         general = torch.from_numpy(np.asarray(f["general_obs"][window], dtype=np.float32)).flatten(0, 1)
         actions = torch.from_numpy(np.asarray(f["actions"][window], dtype=np.float32)).flatten(0, 1)
-        general = torch.cat([general, r.general_constants.expand(len(general), -1)], 1)
+        general = spec.general_obs(general, r.general_constants)
         return {"joint_obs": joint, "general_obs": general, "actions": actions}
 
     def num_batches(self) -> int:

@@ -28,6 +28,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
+from genbot import spec
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.evaluate import evaluate
@@ -83,8 +84,8 @@ class _Ring:
         return self.joint_obs[idx], self.general_obs[idx], self.actions[idx]
 
 
-def _general(u: dict[str, torch.Tensor], n: int) -> torch.Tensor:
-    return torch.cat([u["general_obs"], u["general_constants"].expand(n, -1)], 1)
+def _general(u: dict[str, torch.Tensor]) -> torch.Tensor:
+    return spec.general_obs(u["general_obs"], u["general_constants"])
 
 
 def dagger(
@@ -122,7 +123,7 @@ def dagger(
             use_expert = (torch.rand(cfg.num_envs, generator=gen) < beta)[:, None]
             for _ in range(cfg.steps_per_round):
                 u = env.urma_observations()
-                general = _general(u, cfg.num_envs)
+                general = _general(u)
                 label = expert.act(env)
                 with torch.inference_mode():
                     own = model(d, u["joint_obs"], general) if beta < 1.0 else label

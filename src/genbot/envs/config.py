@@ -44,7 +44,6 @@ class EnvConfig:
     episode_length: int = 1000  # control steps (20 s)
     physics_dt: float = 0.005
     decimation: int = 4  # -> 50 Hz control
-    action_clip: float = 10.0
     command_resample_probability: float = 0.002
     command_zero_below: float = 0.02
     command_zero_chance: float = 0.05
@@ -63,8 +62,6 @@ class EnvConfig:
     fixed_curriculum: float | None = None
     """Evaluation/collection: every env at this coefficient (1.0 = the paper's protocol), no updates."""
     humanoid_height_termination: float = 0.8  # x nominal trunk height
-    high_gain_kp: float = 60.0  # software joint-limit layer (App. E.2)
-    high_gain_kd: float = 1.0
     floor_pairs: bool = True
     """The floor's contacts as explicit geom pairs (scene.py: same physics, less time); False keeps
     them in MuJoCo's broadphase, the baseline of benchmarks/env_step.py."""

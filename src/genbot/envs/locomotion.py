@@ -15,9 +15,9 @@ from tensordict import TensorDict
 
 from genbot.envs import rewards
 from genbot.envs.config import EnvConfig
-from genbot.envs.limits import apply_joint_limits
 from genbot.envs.randomization import DomainRandomization
 from genbot.envs.scene import Scene, build_scene
+from genbot import spec
 from genbot.generate.robot import RobotModel
 from genbot.sim import make_sim
 
@@ -25,9 +25,6 @@ try:  # rsl-rl is the consumer; the env does not need it to run
     from rsl_rl.env import VecEnv
 except ImportError:  # pragma: no cover
     VecEnv = object
-
-# Observation normalisations (facts file 2.3, 3.4).
-Q_SCALE, QD_SCALE, ACTION_SCALE, ANG_VEL_SCALE, LIN_VEL_SCALE, AIR_SCALE = 4.6, 35.0, 10.0, 50.0, 10.0, 2.5
 
 
 def quat_rotate_inverse(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
@@ -204,12 +201,12 @@ class LocomotionEnv(VecEnv):
         cfg, scene, dr = self.cfg, self.scene, self.dr
         self.last_last_actions[:] = self.last_actions
         self.last_actions[:] = self.actions
-        self.actions[:] = actions.to(self.device).clamp(-cfg.action_clip, cfg.action_clip)
+        self.actions[:] = spec.clip_actions(actions.to(self.device))
         delay = dr.delayed & (self._rand(self.num_envs) < 0.5)  # delayed envs lag 0 or 1 step at random
         applied = torch.where(delay[:, None], self.last_actions, self.actions)
-        target, kp, kd = apply_joint_limits(
-            self._state["q"], scene.nominal + self.action_scale * applied, scene.soft_lower, scene.soft_upper,
-            scene.restricted, self._kp, self._kd, cfg.high_gain_kp, cfg.high_gain_kd,
+        target, kp, kd = spec.apply_joint_limits(
+            self._state["q"], spec.joint_targets(scene.nominal, self.action_scale, applied), scene.soft_lower, scene.soft_upper,
+            scene.restricted, self._kp, self._kd,
         )
         kp = kp * dr.p_factor * dr.motor_strength
         kd = kd * dr.d_factor * dr.motor_strength
@@ -336,18 +333,18 @@ class LocomotionEnv(VecEnv):
         keep = (self._rand(n, j) >= r.joint_dropout_chance * c).float()  # dropped joints read 0
         ang_vel = s["ang_vel"] + self._u(n, 3) * r.angular_velocity_noise * c
         gravity = s["gravity"] + self._u(n, 3) * r.gravity_noise * c
-        joint_pos = keep * (q - scene.nominal) / Q_SCALE
-        joint_vel = keep * qd / QD_SCALE
-        prev_action = self.actions / ACTION_SCALE
-        ang = (ang_vel / ANG_VEL_SCALE).clamp(-1, 1)
-        self.urma_joint_obs = torch.stack([joint_pos, joint_vel, prev_action], -1)  # o_j [N, J, 3]
-        self.urma_general_obs = torch.cat([ang, self.commands, gravity], 1)  # varying part of o_g [N, 9]
-        actor = torch.cat([joint_pos, joint_vel, prev_action, ang, self.commands, gravity], 1)
+        joint_pos = keep * spec.joint_position(q, scene.nominal)
+        joint_vel = keep * spec.joint_velocity(qd)
+        prev_action = spec.previous_action(self.actions)
+        ang = spec.angular_velocity(ang_vel)
+        self.urma_joint_obs = spec.joint_obs(joint_pos, joint_vel, prev_action)  # o_j [N, J, 3]
+        self.urma_general_obs = spec.general_varying(ang, self.commands, gravity)  # varying part of o_g [N, 9]
+        actor = torch.cat([joint_pos, joint_vel, prev_action, self.urma_general_obs], 1)
         critic_parts = [
-            (s["q"] - scene.nominal) / Q_SCALE, s["qd"] / QD_SCALE, prev_action,
-            (s["ang_vel"] / ANG_VEL_SCALE).clamp(-1, 1), self.commands, s["gravity"],
-            s["contact"].float() * 2 - 1, (self.air_time / AIR_SCALE - 1).clamp(-1, 1),
-            (s["lin_vel"] / LIN_VEL_SCALE).clamp(-1, 1), (s["height"] - 1).clamp(-1, 1)[:, None],
+            spec.joint_position(s["q"], scene.nominal), spec.joint_velocity(s["qd"]), prev_action,
+            spec.general_varying(spec.angular_velocity(s["ang_vel"]), self.commands, s["gravity"]),
+            s["contact"].float() * 2 - 1, (self.air_time / spec.AIR_SCALE - 1).clamp(-1, 1),
+            (s["lin_vel"] / spec.LIN_VEL_SCALE).clamp(-1, 1), (s["height"] - 1).clamp(-1, 1)[:, None],
         ]
         if self.cfg.critic_randomization:
             critic_parts.append(self.dr.draws())

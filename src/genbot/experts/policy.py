@@ -15,12 +15,12 @@ from typing import Any, Protocol
 
 import torch
 
+from genbot import spec
 from genbot.envs import LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.train import LATEST, load_checkpoint
 from genbot.io import read_safetensors
 
-ACTION_MEAN_CLIP = 10.0
 ACTOR_FORMAT = "genbot-expert-actor/1"
 """The `format` key of an actor file's metadata; a file without it is not an expert actor."""
 
@@ -117,4 +117,4 @@ class ExpertPolicy:
             raise GenbotError(f"policy {self.name}: trained for {self.num_joints} joints, robot has {env.num_actions}")
         with torch.inference_mode():
             obs = env.get_observations().to(self.device)
-            return self.model(obs).clamp(-ACTION_MEAN_CLIP, ACTION_MEAN_CLIP)
+            return spec.clip_actions(self.model(obs))

@@ -17,7 +17,7 @@ import torch
 from torch import nn
 
 import genbot
-from genbot.generate import description
+from genbot import spec
 from genbot.io import atomic_write_bytes
 from genbot.policy.urma import URMA
 
@@ -35,17 +35,7 @@ class _Exported(nn.Module):
 
 
 def metadata() -> dict[str, str]:
-    from genbot.envs import locomotion
-
-    layout = {
-        "joint_descriptors": [f"{n}[{w}]" for n, w in description.JOINT_DESCRIPTOR_FIELDS],
-        "joint_obs": ["(q - q_nominal) / 4.6", "qd / 35", "previous_action / 10"],
-        "general_obs": [f"{n}[{w}]" for n, w in description.GENERAL_VARYING_FIELDS + description.GENERAL_CONSTANT_FIELDS],
-        "normalisation": {"angular_velocity": f"clamp(w / {locomotion.ANG_VEL_SCALE}, -1, 1)", "command": "raw, trunk frame",
-                          "gravity": "projected unit vector"},
-        "actions": "raw; joint target = q_nominal + action_scale * action",
-    }
-    return {"genbot_version": genbot.__version__, "observation_layout": json.dumps(layout), "opset": str(OPSET)}
+    return {"genbot_version": genbot.__version__, "observation_layout": json.dumps(spec.layout()), "opset": str(OPSET)}
 
 
 def export_onnx(model: URMA, path: Path, example_joints: int = 12) -> Path:

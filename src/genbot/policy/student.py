@@ -13,6 +13,7 @@ from typing import Any
 
 import torch
 
+from genbot import spec
 from genbot.errors import GenbotError
 from genbot.io import read_safetensors
 from genbot.policy.urma import URMA, URMAConfig
@@ -84,7 +85,7 @@ class URMAPolicy:
 
     def act(self, env) -> torch.Tensor:
         u = env.urma_observations()
-        general = torch.cat([u["general_obs"], u["general_constants"].expand(env.num_envs, -1)], 1)
+        general = spec.general_obs(u["general_obs"], u["general_constants"])
         with torch.inference_mode():
             return self.model(u["joint_descriptors"].to(self.device), u["joint_obs"].to(self.device), general.to(self.device))
 

@@ -26,16 +26,17 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from genbot import spec
+
 LN_EPS = 1e-6
 TAU_MIN = 0.015
-ACTION_CLIP = 10.0
 
 
 @dataclass(frozen=True)
 class URMAConfig:
-    description_dim: int = 18
-    joint_obs_dim: int = 3
-    general_dim: int = 20
+    description_dim: int = spec.DESCRIPTOR_DIM
+    joint_obs_dim: int = spec.JOINT_OBS_DIM
+    general_dim: int = spec.GENERAL_DIM
     heads: int = 3
     mask_dim: int = 128  # L_d, the softmax dimension
     joint_latent_dim: int = 8
@@ -131,7 +132,7 @@ class URMA(nn.Module):
             + self.action_description(d) @ w[:, c + s :].T
             + b
         )
-        actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-ACTION_CLIP, ACTION_CLIP)
+        actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-spec.ACTION_CLIP, spec.ACTION_CLIP)
         return actions if mask is None else actions * mask.to(actions.dtype)
 
     def encode(
