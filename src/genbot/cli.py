@@ -17,6 +17,58 @@ from typing import Callable
 
 from genbot.errors import GenbotError
 from genbot.experts.config import PRECISIONS
+from genbot.generate.tables import CLASSES
+
+
+def _int_type(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= `low` (0 means 0, never "the default")."""
+    expected = "a positive integer" if low == 1 else f"an integer >= {low}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text}: expected {expected}")
+        return value
+
+    return parse
+
+
+def _float_type(low: float | None = None, high: float | None = None, low_open: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number in [low, high] (or (low, high] with `low_open`)."""
+    if low is None:
+        expected = "a finite number"
+    elif high is None:
+        expected = "a positive number" if low == 0 and low_open else f"a number >= {low:g}"
+    else:
+        expected = f"a number in {'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}") from None
+        below = low is not None and (value <= low if low_open else value < low)
+        if value != value or abs(value) == float("inf") or below or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text}: expected {expected}")
+        return value
+
+    return parse
+
+
+POSITIVE, COUNT = _int_type(1), _int_type(0)
+POSITIVE_FLOAT, NONNEGATIVE_FLOAT, FINITE = _float_type(0.0, low_open=True), _float_type(0.0), _float_type()
+UNIT_INTERVAL = _float_type(0.0, 1.0)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's own errors as the one line every GenBot error is (no usage block), exit 2."""
+
+    def error(self, message: str):
+        sys.stderr.write(f"genbot: error: {message} (see `{self.prog} --help`)\n")
+        sys.exit(2)
 
 
 def _console():
@@ -39,7 +91,9 @@ def cmd_generate(args: argparse.Namespace) -> None:
     with Progress(*columns, console=console, disable=not console.is_terminal and args.quiet) as progress:
         task = progress.add_task("robots", total=len(variants))
         report = generate(args.out, variants, jobs=args.jobs, on_progress=lambda _: progress.advance(task))
-    table = Table(title=f"GenBot-1K in {args.out}")
+    table = Table(title=f"GenBot-1K in {args.out}",
+                  caption="sag: robots whose trunk sinks below half its spawn height while holding the nominal pose "
+                          "for 1 s under PD control (a robot too weak for its gains; reported, not removed)")
     for col in ("class", "robots", "test", "joint counts", "sag < 1/2 spawn in 1 s hold", "non-finite"):
         table.add_column(col)
     counts = report.joint_counts()
@@ -97,6 +151,14 @@ def cmd_describe(args: argparse.Namespace) -> None:
         cells += [f"{v:+.3f}" for v in row[6:11]]
         table.add_row(name, *cells, " ".join(f"{v:+.3f}" for v in row[11:]))
     console.print(table)
+    raw = Table(title=f"joints in physical units (gains Kp {d.kp:g} N m/rad, Kd {d.kd:g} N m s/rad, action scale {d.action_scale:g} rad)")
+    for col in ("joint", "nominal (rad)", "range (rad)", "soft range (rad)", "max torque (N m)", "max velocity (rad/s)", "restricted to"):
+        raw.add_column(col, no_wrap=True)
+    for i, name in enumerate(d.joint_names):
+        raw.add_row(name, f"{d.nominal[i]:+.3f}", f"{d.lower[i]:+.3f} .. {d.upper[i]:+.3f}", f"{d.soft_lower[i]:+.3f} .. {d.soft_upper[i]:+.3f}",
+                    f"{d.max_torque[i]:.1f}", f"{d.max_velocity[i]:.1f}",
+                    f"{d.restricted_joints[name]:g} of its range" if name in d.restricted_joints else "")
+    console.print(raw)
     fields = ", ".join(f"{n}({w})" for n, w in GENERAL_CONSTANT_FIELDS)
     console.print(f"o_g constant part ({fields}): " + " ".join(f"{v:+.3f}" for v in robot.general_constants))
 
@@ -147,8 +209,6 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     from genbot.experts.config import expert_config
     from genbot.experts.train import train_expert
 
-    if args.iterations is not None and args.iterations < 0:
-        raise GenbotError(f"--iterations {args.iterations}: expected 0 or more")
     if args.threads:
         torch.set_num_threads(args.threads)
     robot = _robot(args.robot, args)
@@ -170,7 +230,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
             progress.update(task, completed=row["iteration"] + 1, status=status + f"  curriculum {row.get('/env/curriculum', 0):.2f}")
 
         metrics = train_expert(robot, out, cfg, iterations=total, backend=args.backend, device=args.device,
-                               resume=args.resume, robot_source=args.robot, on_iteration=update)
+                               resume=args.resume, robot_source=args.robot, on_iteration=update, verbose=args.verbose)
     console.print(f"done: {json.dumps(metrics)}")
 
 
@@ -273,14 +333,14 @@ def cmd_play(args: argparse.Namespace) -> None:
 
 
 def cmd_distill(args: argparse.Namespace) -> None:
+    files = sorted(args.data.glob("*.h5")) if args.data.is_dir() else []
+    if not files:  # checked before torch loads (seconds)
+        raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
     import h5py
 
     from genbot.distill.train import DistillConfig, distill
     from genbot.generate.splits import select
 
-    files = sorted(args.data.glob("*.h5")) if args.data.is_dir() else []
-    if not files:
-        raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
     if args.robots:
         wanted = {r.id for r in select(args.robots)}
         chosen = []
@@ -355,13 +415,12 @@ def cmd_study(args: argparse.Namespace) -> None:
 
 def _count_study(plan, args: argparse.Namespace, console) -> None:
     from genbot.io import output_dir
-    from genbot.study.campaign import check_zoo, run_campaign
+    from genbot.study.campaign import run_campaign
+    from genbot.zoo import check_root
 
     out = output_dir(args.out or Path("results") / plan.name, "--out")
     work = output_dir(args.work or Path("runs") / plan.name, "--work")
-    if args.max_experts is not None and args.max_experts < 0:
-        raise GenbotError(f"--max-experts {args.max_experts}: expected 0 or more")
-    summary = run_campaign(plan, out, check_zoo(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
+    summary = run_campaign(plan, out, check_root(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
                            experts_only=args.experts_only, executor=args.executor, workers=args.workers, log=console.print)
     if args.experts_only:
         return
@@ -459,9 +518,9 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
 def cmd_zoo_list(args: argparse.Namespace) -> None:
     from rich.table import Table
 
-    from genbot.zoo import entries
+    from genbot.zoo import check_root, entries
 
-    rows = entries(args.zoo)
+    rows = entries(check_root(args.zoo, must_exist=True))
     if args.json:
         print(json.dumps([{"id": e.id, **{k: v for k, v in e.data.items() if k != "config"}} for e in rows], indent=1))
         return
@@ -479,15 +538,15 @@ def cmd_zoo_list(args: argparse.Namespace) -> None:
 
 
 def cmd_zoo_show(args: argparse.Namespace) -> None:
-    from genbot.zoo import get
+    from genbot.zoo import check_root, get
 
-    print(json.dumps(get(args.id, args.zoo).data, indent=1))
+    print(json.dumps(get(args.id, check_root(args.zoo, must_exist=True)).data, indent=1))
 
 
 def cmd_zoo_verify(args: argparse.Namespace) -> None:
-    from genbot.zoo import verify
+    from genbot.zoo import check_root, verify
 
-    results = verify(args.zoo)
+    results = verify(check_root(args.zoo, must_exist=True))
     for entry_id, status in results:
         print(f"{entry_id}: {status}")
     bad = [r for r in results if r[1] != "ok"]
@@ -527,24 +586,24 @@ def _add_robot_file_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("robot file import")
     g.add_argument("--feet", help="comma-separated foot link names (default: lowest leaf links)")
     g.add_argument("--nominal", help="NAME=ANGLE,... (default: the class's nominal rules)")
-    g.add_argument("--class", dest="robot_class", help="humanoid, quadruped or hexapod (default: from foot count)")
-    g.add_argument("--max-velocity", type=float, help="joint velocity limit for MJCF files that carry none (rad/s)")
-    g.add_argument("--max-torque", type=float, help="torque limit for MJCF joints with no actuator or force range (N m)")
+    g.add_argument("--class", dest="robot_class", choices=CLASSES, help="the robot's class (default: from its foot count)")
+    g.add_argument("--max-velocity", type=POSITIVE_FLOAT, help="joint velocity limit for MJCF files that carry none (rad/s)")
+    g.add_argument("--max-torque", type=POSITIVE_FLOAT, help="torque limit for MJCF joints with no actuator or force range (N m)")
 
 
 def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
     p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
     p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
-    p.add_argument("--envs", type=int, default=envs_default, help="parallel envs")
+    p.add_argument("--envs", type=POSITIVE, default=envs_default, help="parallel envs")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="genbot", description="GenBot: cross-embodiment robot learning")
+    parser = _Parser(prog="genbot", description="GenBot: cross-embodiment robot learning")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("generate", help="build GenBot-1K (MJCF + URDF + metadata) into a folder")
     p.add_argument("out", type=Path)
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--jobs", type=POSITIVE, default=None, help="worker processes (default: all cores)")
     p.add_argument("--classes", help="comma-separated subset of humanoid,quadruped,hexapod")
     p.add_argument("--ids", help="comma-separated robot ids instead of whole classes")
     p.add_argument("--quiet", action="store_true", help="no progress bar when not on a terminal")
@@ -563,19 +622,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("split", help="print the robots of a selection, e.g. quadruped:train@0.2 or all:test")
     p.add_argument("spec")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=COUNT, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_split)
 
     p = sub.add_parser("train-expert", help="train one robot's PPO expert (rsl-rl)")
     p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
     p.add_argument("--preset", default="cpu", help="paper (Table 3) or cpu (512 envs, sized for 2 cores)")
-    p.add_argument("--iterations", type=int, help="PPO iterations (default: the preset's for the class)")
+    p.add_argument("--iterations", type=COUNT, help="PPO iterations (default: the preset's for the class)")
     p.add_argument("--out", type=Path, help="run folder (default runs/experts/<robot>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
-    p.add_argument("--save-interval", type=int, help="checkpoint every N iterations")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--threads", type=int, help="torch threads")
+    p.add_argument("--save-interval", type=POSITIVE, help="checkpoint every N iterations")
+    p.add_argument("--seed", type=COUNT)
+    p.add_argument("--threads", type=POSITIVE, help="torch threads")
+    p.add_argument("--verbose", action="store_true", help="also print rsl-rl's dump of both networks")
     p.add_argument("--precision", choices=PRECISIONS,
                    help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
@@ -586,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("policy", help="zoo id (zoo:expert/quadruped/0011), checkpoint, run folder or weights file")
     p.add_argument("robots", nargs="+")
     p.add_argument("--json", type=Path, help="write the results here")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=COUNT, default=1)
     _add_sim_args(p, 256)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_evaluate)
@@ -594,7 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("collect", help="roll out an expert and write its demonstrations (HDF5)")
     p.add_argument("expert", help="zoo id, expert checkpoint, run folder or actor file")
     p.add_argument("--robot", help="robot (default: the one the expert was trained on)")
-    p.add_argument("--steps", type=int, default=600)
+    p.add_argument("--steps", type=POSITIVE, default=600)
     p.add_argument("--out", type=Path, help="file (default runs/demos/<robot>.h5)")
     p.add_argument("--float16", action="store_true")
     p.add_argument("--compression", choices=("gzip", "lzf"))
@@ -611,12 +671,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", required=True, help="selection, e.g. quadruped:train, all:train@0.2, ids")
     p.add_argument("--out", type=Path, default=Path("runs/experts"))
     p.add_argument("--preset", default="cpu")
-    p.add_argument("--iterations", type=int)
+    p.add_argument("--iterations", type=COUNT)
     p.add_argument("--executor", default="local", choices=("local", "ray"))
-    p.add_argument("--workers", type=int, default=1, help="local executor: parallel robots")
+    p.add_argument("--workers", type=POSITIVE, default=1, help="local executor: parallel robots")
     p.add_argument("--address", help="Ray cluster address (default: start Ray locally)")
-    p.add_argument("--gpus-per-task", type=float, default=0.0)
-    p.add_argument("--retries", type=int, default=2)
+    p.add_argument("--gpus-per-task", type=NONNEGATIVE_FLOAT, default=0.0)
+    p.add_argument("--retries", type=COUNT, default=2)
     _add_sim_args(p, None)
     p.set_defaults(func=cmd_experts)
 
@@ -625,12 +685,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", help="selection of robots to use (default: every file)")
     p.add_argument("--out", type=Path, default=Path("runs/urma"))
     p.add_argument("--mode", default="per-robot", choices=("per-robot", "mixed"))
-    p.add_argument("--epochs", type=int, default=80)
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--buffer-slices", type=int, default=1024)
-    p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--weight-decay", type=float, default=0.0)
+    p.add_argument("--epochs", type=POSITIVE, default=80)
+    p.add_argument("--batch-size", type=POSITIVE, default=64)
+    p.add_argument("--buffer-slices", type=POSITIVE, default=1024)
+    p.add_argument("--repeat", type=POSITIVE, default=3)
+    p.add_argument("--lr", type=POSITIVE_FLOAT, default=3e-4)
+    p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=0.0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--device", default="cpu")
     p.set_defaults(func=cmd_distill)
@@ -638,15 +698,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("distill-online", help="distil experts into one URMA by DAgger (the student drives, experts label)")
     p.add_argument("experts", nargs="+", help="zoo ids or expert run folders, one per training robot")
     p.add_argument("--out", type=Path, default=Path("runs/urma_online"))
-    p.add_argument("--rounds", type=int, default=30)
-    p.add_argument("--envs", type=int, default=256)
-    p.add_argument("--steps-per-round", type=int, default=50)
-    p.add_argument("--beta-rounds", type=int, default=4, help="rounds over which the expert's share of driving falls to 0")
-    p.add_argument("--passes", type=float, default=4.0, help="gradient samples per round / new samples")
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--eval-every", type=int, default=5)
+    p.add_argument("--rounds", type=POSITIVE, default=30)
+    p.add_argument("--envs", type=POSITIVE, default=256)
+    p.add_argument("--steps-per-round", type=POSITIVE, default=50)
+    p.add_argument("--beta-rounds", type=COUNT, default=4, help="rounds over which the expert's share of driving falls to 0")
+    p.add_argument("--passes", type=POSITIVE_FLOAT, default=4.0, help="gradient samples per round / new samples")
+    p.add_argument("--lr", type=POSITIVE_FLOAT, default=1e-3)
+    p.add_argument("--eval-every", type=POSITIVE, default=5)
     p.add_argument("--model", default="paper", choices=("paper", "cpu", "tiny"), help="student size (genbot.policy.urma.URMA_PRESETS)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=COUNT, default=0)
     p.set_defaults(func=cmd_distill_online)
 
     p = sub.add_parser("export", help="export a URMA checkpoint to ONNX (any joint count)")
@@ -658,12 +718,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="paper, tiny, cpu-quadruped, or a plan JSON file")
     p.add_argument("--out", type=Path, help="report folder (default: runs/study; count plans: results/PLAN)")
     p.add_argument("--executor", default="local", choices=("local", "ray"))
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=POSITIVE, default=1)
     q = p.add_argument_group("count plans (cpu-quadruped): built up on a zoo")
     q.add_argument("--zoo", type=Path, help="zoo folder the experts and students are read from and added to (default: $GENBOT_ZOO or the repository's zoo/)")
     q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
-    q.add_argument("--max-experts", type=int, help="train at most N missing experts this time (0: none; default: all)")
+    q.add_argument("--max-experts", type=COUNT, help="train at most N missing experts this time (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
     p.set_defaults(func=cmd_study)
 
@@ -671,10 +731,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("--robot", required=True, help="URDF, MJCF or CLASS/INDEX")
     _add_robot_file_args(p)
-    p.add_argument("--max-speed", type=float, help="cap on every velocity command component (paper: Go2 0.8, H1 0.5)")
+    p.add_argument("--max-speed", type=POSITIVE_FLOAT, help="cap on every velocity command component (paper: Go2 0.8, H1 0.5)")
     p.add_argument("--limit-joint", help="NAME=FRACTION,...: restrict joints to a fraction of their range")
     p.add_argument("--preset", choices=("go2-knees",), help="the paper's 12 Go2 knee configurations")
-    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--envs", type=POSITIVE, default=256)
     p.add_argument("--json", type=Path)
     p.set_defaults(func=cmd_transfer)
 
@@ -688,9 +748,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("deploy-sim", help="the 50 Hz ONNX control loop against a simulated robot")
     p.add_argument("onnx", type=Path)
     p.add_argument("robot")
-    p.add_argument("--seconds", type=float, default=5.0)
-    p.add_argument("--vx", type=float, default=0.5)
-    p.add_argument("--max-speed", type=float)
+    p.add_argument("--seconds", type=POSITIVE_FLOAT, default=5.0)
+    p.add_argument("--vx", type=FINITE, default=0.5)
+    p.add_argument("--max-speed", type=POSITIVE_FLOAT)
     p.add_argument("--fast", action="store_true", help="do not wait for real time")
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_deploy_sim)
@@ -733,8 +793,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("robot")
     p.add_argument("--video", type=Path, required=True)
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--curriculum", type=float, default=0.0, help="randomisation level of the rollout")
+    p.add_argument("--steps", type=POSITIVE, default=500)
+    p.add_argument("--curriculum", type=UNIT_INTERVAL, default=0.0, help="randomisation level of the rollout")
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_play)
     for command in [*sub.choices.values(), *zoo.choices.values()]:
@@ -744,25 +804,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 OUTPUT_FILES = ("json", "onnx", "video", "png")
 """Options that name a file a command writes at its end: checked before it starts any work."""
+OUTPUT_FOLDERS = ("out", "work")
+"""Options that name a folder a command writes into (`collect --out` names a file; `generate OUT`
+checks its own, and `stats OUT` reads one)."""
 
 
-def _check_output_files(args: argparse.Namespace) -> None:
-    from genbot.io import output_file
+def _check_outputs(args: argparse.Namespace) -> None:
+    from genbot.io import output_dir, output_file
 
     for name in OUTPUT_FILES:
         value = getattr(args, name, None)
         if isinstance(value, Path):
             output_file(value, f"--{name}")
+    for name in OUTPUT_FOLDERS:
+        value = getattr(args, name, None)
+        if isinstance(value, Path) and args.command not in ("generate", "stats"):
+            (output_file if args.command == "collect" else output_dir)(value, f"--{name}")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], None] = args.func
     try:
-        _check_output_files(args)
+        _check_outputs(args)
         func(args)
     except GenbotError as e:
         print(f"genbot: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a path the checks up front could not foresee (a full disk, a file that vanished)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"genbot: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("genbot: interrupted; finished work is kept and a rerun resumes", file=sys.stderr)

@@ -46,3 +46,21 @@ def project_commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return head + ("+dirty" if dirty else "")
+
+
+def die_with_parent() -> None:
+    """A worker-pool initializer: on Linux the kernel sends this process SIGTERM when its parent
+    dies, so a killed `generate` or `experts` leaves no orphaned workers (elsewhere: nothing)."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    PR_SET_PDEATHSIG = 1
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:  # no glibc (musl, a sandbox): the pool still shuts down with a living parent
+        return
+    if os.getppid() == 1:  # the parent died before the call
+        os._exit(1)

@@ -80,9 +80,17 @@ def atomic_dir(path: Path) -> Iterator[Path]:
 
 
 def output_dir(path: Path, what: str = "output folder") -> Path:
-    """Check that `path` can be (or already is) a folder, creating nothing yet."""
+    """Check that `path` can be (or already is) a writable folder, creating nothing yet."""
+    path = Path(path)
     if path.exists() and not path.is_dir():
         raise GenbotError(f"{what} {path}: exists and is not a folder")
+    ancestor = path
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise GenbotError(f"{what} {path}: {ancestor} is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise GenbotError(f"{what} {path}: {ancestor} is not writable")
     return path
 
 
@@ -138,3 +146,25 @@ def read_safetensors(path: Path, with_tensors: bool = True, what: str = "policy"
     if not isinstance(meta, dict):
         raise GenbotError(f"{what} {path}: its metadata is not a JSON object")
     return tensors, meta
+
+
+def read_torch(path: Path, what: str, map_location: str = "cpu") -> Any:
+    """A torch checkpoint with `weights_only=True` (tensors and plain containers; a pickle that would
+    run code is refused, never executed), any failure as one line naming the file."""
+    import warnings
+
+    import torch
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location=map_location, weights_only=True)
+    except FileNotFoundError:
+        raise GenbotError(f"{what} {path}: not found") from None
+    except IsADirectoryError:
+        raise GenbotError(f"{what} {path}: is a folder, expected a checkpoint file") from None
+    except Exception as e:
+        text = str(e)
+        reason = ("it holds Python objects beyond tensors (a pickle that could run code): refused" if "Weights only load failed" in text
+                  else text.splitlines()[0][:200] if text else type(e).__name__)
+        raise GenbotError(f"{what} {path}: not a readable GenBot checkpoint ({reason})") from None

@@ -101,6 +101,7 @@ def collect(
         return out
     start = 0
     if partial.exists():
+        f = None
         try:
             f = h5py.File(partial, "r+")
             same = (int(f.attrs["steps"]), int(f.attrs["num_envs"]), str(f.attrs["robot"]),
@@ -108,11 +109,11 @@ def collect(
             start = int(f.attrs["steps_written"]) if same and not overwrite else -1
             if start > 0:
                 f["dones"][start - 1] = True  # the episodes restart here
-            else:
-                f.close()
-        except OSError:
+        except (OSError, KeyError, ValueError):  # truncated, or not this schema: start over
             start = -1
         if start <= 0:
+            if f is not None:
+                f.close()
             partial.unlink()
             start = 0
     out.parent.mkdir(parents=True, exist_ok=True)

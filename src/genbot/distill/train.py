@@ -25,7 +25,7 @@ from torch import nn
 
 from genbot.distill.data import Batch, MixedBatch, SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
-from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl, read_torch
 from genbot.policy.urma import URMA, URMAConfig
 
 
@@ -101,7 +101,6 @@ def distill(
 
     rank, world = _distributed()
     torch.manual_seed(cfg.seed)
-    out.mkdir(parents=True, exist_ok=True)
     robots = open_robots(files)
     train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps, cfg.env_fraction)[rank::world]
     val_slices = make_slices(robots, "val", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)
@@ -125,11 +124,15 @@ def distill(
     if latest.exists() and not resume:
         raise GenbotError(f"{out}: holds a distillation run already; pass --resume to continue it or choose another --out")
     if resume and latest.exists():
-        state = torch.load(latest, map_location=device, weights_only=True)
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        scheduler.load_state_dict(state["scheduler"])
-        start_epoch, best = state["epoch"] + 1, state["best_val"]
+        state = read_torch(latest, "--resume", device)
+        try:
+            model.load_state_dict(state["model"])
+            optimizer.load_state_dict(state["optimizer"])
+            scheduler.load_state_dict(state["scheduler"])
+            start_epoch, best = state["epoch"] + 1, state["best_val"]
+        except Exception as e:  # truncated, foreign or another model's checkpoint: one line, nothing written
+            raise GenbotError(f"--resume {latest}: not a readable checkpoint of this distillation ({str(e).splitlines()[0][:160]})") from None
+    out.mkdir(parents=True, exist_ok=True)
     writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch) if rank == 0 else None
     meta = {"robots": [r.robot for r in robots], "config": asdict(cfg), "model_config": cfg.model.to_dict()}
     history = [row for row in read_jsonl(out / "progress.jsonl") if row["epoch"] < start_epoch]

@@ -198,7 +198,7 @@ class LocomotionEnv(VecEnv):
 
     # ---------------------------------------------------------------- step
     def _apply_actions(self, actions: torch.Tensor) -> None:
-        cfg, scene, dr = self.cfg, self.scene, self.dr
+        scene, dr = self.scene, self.dr
         self.last_last_actions[:] = self.last_actions
         self.last_actions[:] = self.actions
         self.actions[:] = spec.clip_actions(actions.to(self.device))

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from genbot.errors import GenbotError
+from genbot.host import die_with_parent
 
 EXECUTORS = ("local", "ray")
 
@@ -71,7 +72,8 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
 def run_local(jobs: list[ExpertJob], workers: int, on_done: Callable[[dict], None]) -> list[dict[str, Any]]:
     rows = []
     # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=die_with_parent) as pool:
         futures = [pool.submit(run_job, job) for job in jobs]
         for future in as_completed(futures):
             rows.append(future.result())

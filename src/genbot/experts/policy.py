@@ -19,7 +19,7 @@ from genbot import spec
 from genbot.envs import LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.train import LATEST, load_checkpoint
-from genbot.io import read_safetensors
+from genbot.io import atomic_write_bytes, read_safetensors
 
 ACTOR_FORMAT = "genbot-expert-actor/1"
 """The `format` key of an actor file's metadata; a file without it is not an expert actor."""
@@ -61,8 +61,6 @@ def read_actor_file(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]
 def export_actor(checkpoint: Path, out: Path, dtype: torch.dtype = torch.float16) -> dict[str, Any]:
     """Write a checkpoint's actor (weights and observation normaliser) as safetensors; give its metadata."""
     from safetensors.torch import save
-
-    from genbot.io import atomic_write_bytes
 
     path = resolve_checkpoint(Path(checkpoint))
     state = load_checkpoint(path)

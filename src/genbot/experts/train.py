@@ -11,6 +11,7 @@ Run folder: `config.json`, `checkpoints/model_<it>.pt`, `latest.pt`, `tb/` (Tens
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import signal
@@ -28,15 +29,16 @@ from genbot.errors import GenbotError
 from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
 from genbot.host import machine_line, project_commit
-from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json, read_jsonl
+from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json, read_jsonl, read_torch
 
 LATEST = "latest.pt"
 
 
-def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str):
+def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str, verbose: bool = False):
     from rsl_rl.runners import OnPolicyRunner
 
-    with redirect_stdout(io.StringIO()):  # rsl-rl prints both networks; config.json records them
+    quiet = redirect_stdout(io.StringIO()) if not verbose else contextlib.nullcontext()
+    with quiet:  # rsl-rl prints both networks; config.json records them
         runner = OnPolicyRunner(env, cfg.rsl_rl(device), log_dir=None, device=device)
     if cfg.orthogonal_init:
         orthogonal_init(runner.alg.actor.mlp, output_gain=0.01)
@@ -125,12 +127,7 @@ def deferred_interrupt() -> Iterator[Callable[[], bool]]:
 
 
 def load_checkpoint(path: Path, map_location: str = "cpu") -> dict[str, Any]:
-    try:
-        return torch.load(path, map_location=map_location, weights_only=True)
-    except FileNotFoundError:
-        raise GenbotError(f"checkpoint {path}: not found") from None
-    except Exception as e:
-        raise GenbotError(f"checkpoint {path}: not a readable PyTorch checkpoint ({e})") from None
+    return read_torch(path, "checkpoint", map_location)
 
 
 def train_expert(
@@ -144,6 +141,7 @@ def train_expert(
     robot_source: str | None = None,
     on_iteration: Callable[[dict[str, Any]], None] | None = None,
     max_seconds: float | None = None,
+    verbose: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume) and return the final metrics; checkpoints land in `out`.
 
@@ -161,7 +159,7 @@ def train_expert(
         raise GenbotError(f"{out}: holds a training run already; pass --resume to continue it or choose another --out")
     torch.manual_seed(cfg.seed)
     env = LocomotionEnv(robot, env_cfg)
-    runner = make_runner(env, cfg, device)
+    runner = make_runner(env, cfg, device, verbose)
     start = 0
     if resume and latest.exists():
         state = load_checkpoint(latest, device)

@@ -25,6 +25,7 @@ from genbot.generate import splits
 from genbot.generate.robot import SCHEMA_VERSION, build_robot, hold_nominal
 from genbot.generate.tables import CLASSES
 from genbot.generate.variants import Variant, all_variants, enumerate_class
+from genbot.host import die_with_parent
 from genbot.io import atomic_dir, atomic_write_json, output_dir, read_json
 
 INDEX_FILE = "index.json"
@@ -148,7 +149,7 @@ def generate(
     rows: list[dict[str, Any]] = []
     # spawn, not fork: forking a process with live threads (torch, Ray) can deadlock the child.
     spawn = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(jobs, mp_context=spawn) if jobs > 1 else nullcontext() as pool:
+    with ProcessPoolExecutor(jobs, mp_context=spawn, initializer=die_with_parent) if jobs > 1 else nullcontext() as pool:
         for row in pool.map(_generate_one, args, chunksize=8) if pool else map(_generate_one, args):
             rows.append(row)
             if on_progress is not None:
@@ -179,6 +180,8 @@ def write_index(out: Path, report: GenerationReport) -> None:
 
 
 def load_index(out: Path) -> dict[str, Any]:
+    if out.exists() and not out.is_dir():
+        raise GenbotError(f"dataset folder {out}: is a file; expected the folder `genbot generate` wrote")
     if not out.is_dir():
         raise GenbotError(f"dataset folder {out}: not found (run `genbot generate {out}` first)")
     index = read_json(out / INDEX_FILE, "dataset index")

@@ -145,6 +145,8 @@ def import_robot(
     the limits an MJCF does not carry (no velocity limits; a joint without actuator or force range)."""
     if re.match(r"^[a-z]+/\d+$", source) and not Path(source).exists():
         return build_robot(parse_id(source))
+    if not source.strip():
+        raise GenbotError("robot '': empty; expected a GenBot id (CLASS/INDEX, e.g. quadruped/8) or a .urdf / MJCF .xml file")
     path = Path(source)
     if not path.exists():
         raise GenbotError(f"robot {source}: no such file, and not a GenBot id (CLASS/INDEX)")

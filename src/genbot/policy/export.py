@@ -18,6 +18,7 @@ from torch import nn
 
 import genbot
 from genbot import spec
+from genbot.errors import GenbotError
 from genbot.io import atomic_write_bytes
 from genbot.policy.urma import URMA
 
@@ -73,9 +74,17 @@ class OnnxPolicyRunner:
     def __init__(self, path: Path) -> None:
         import onnxruntime as ort
 
+        path = Path(path)
+        if not path.is_file():
+            raise GenbotError(f"onnx {path}: " + ("is a folder, expected an .onnx file" if path.is_dir() else "not found"))
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own exception types for a truncated or foreign file
+            raise GenbotError(f"onnx {path}: not a readable ONNX model ({str(e).splitlines()[0][:160]})") from None
+        if [i.name for i in self.session.get_inputs()] != list(INPUTS):
+            raise GenbotError(f"onnx {path}: not a GenBot URMA export (inputs {[i.name for i in self.session.get_inputs()]}, expected {list(INPUTS)})")
         self.metadata = self.session.get_modelmeta().custom_metadata_map
 
     def __call__(self, d: np.ndarray, joint_obs: np.ndarray, general_obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:

@@ -15,7 +15,7 @@ import torch
 
 from genbot import spec
 from genbot.errors import GenbotError
-from genbot.io import read_safetensors
+from genbot.io import atomic_write_bytes, read_safetensors, read_torch
 from genbot.policy.urma import URMA, URMAConfig
 
 URMA_FORMAT = "genbot-urma/1"
@@ -24,12 +24,7 @@ URMA_FORMAT = "genbot-urma/1"
 
 def read_checkpoint(path: Path, device: str = "cpu") -> dict[str, Any]:
     """A torch checkpoint as plain tensors and containers; a pickle that would run code is refused."""
-    try:
-        state = torch.load(path, map_location=device, weights_only=True)
-    except FileNotFoundError:
-        raise GenbotError(f"policy {path}: not found") from None
-    except Exception as e:
-        raise GenbotError(f"policy {path}: not a readable GenBot checkpoint ({str(e).splitlines()[0][:200]})") from None
+    state = read_torch(path, "policy", device)
     if not isinstance(state, dict):
         raise GenbotError(f"policy {path}: not a GenBot checkpoint (holds a {type(state).__name__})")
     return state
@@ -62,8 +57,6 @@ def urma_from_checkpoint(path: Path, device: str = "cpu") -> tuple[URMA, dict]:
 def export_urma(checkpoint: Path, out: Path, dtype: torch.dtype = torch.float16) -> dict[str, Any]:
     """Write a distillation checkpoint's student as safetensors; give its metadata."""
     from safetensors.torch import save
-
-    from genbot.io import atomic_write_bytes
 
     state = read_checkpoint(checkpoint)
     if "model_config" not in state or "model" not in state:

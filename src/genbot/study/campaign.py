@@ -26,7 +26,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from genbot.errors import GenbotError
 from genbot.io import atomic_write_json, read_json
 from genbot.study.plan import CountPlan
 from genbot.zoo import store
@@ -247,10 +246,3 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
     return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, root, work, from_zoo))
-
-
-def check_zoo(root: Path | None) -> Path:
-    root = Path(root or store.default_root())
-    if root.exists() and not root.is_dir():
-        raise GenbotError(f"--zoo {root}: is a file; expected a zoo folder")
-    return root

@@ -16,6 +16,7 @@ from genbot.zoo.store import (
     Entry,
     add_expert,
     add_student,
+    check_root,
     default_root,
     entries,
     get,
@@ -24,4 +25,4 @@ from genbot.zoo.store import (
     verify,
 )
 
-__all__ = ["PREFIX", "Entry", "add_expert", "add_student", "default_root", "entries", "get", "load_policy", "resolve", "verify"]
+__all__ = ["PREFIX", "Entry", "add_expert", "add_student", "check_root", "default_root", "entries", "get", "load_policy", "resolve", "verify"]

@@ -32,6 +32,17 @@ def default_root() -> Path:
     return repo if repo.is_dir() else Path("zoo")
 
 
+def check_root(root: Path | None, must_exist: bool = False) -> Path:
+    """The zoo folder a command was given, checked before any work: never a file; `must_exist`
+    for commands that only read it."""
+    root = Path(root or default_root())
+    if root.exists() and not root.is_dir():
+        raise GenbotError(f"--zoo {root}: is a file; expected a zoo folder")
+    if must_exist and not root.is_dir():
+        raise GenbotError(f"--zoo {root}: no such folder")
+    return root
+
+
 @dataclass(frozen=True)
 class Entry:
     id: str

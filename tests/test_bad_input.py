@@ -1,0 +1,115 @@
+"""The fuzz suite (issue 30): every bad input through the CLI's own entry point ends in exactly one
+`genbot: error:` line, exit code 2, no traceback, no new files, and no code run from a checkpoint.
+
+In-process (`genbot.cli.main`, as the `genbot` script calls it) so that 60 cases cost one import;
+tests/test_cli.py runs a share of them as subprocesses."""
+
+import os
+
+import pytest
+
+from broken_inputs import PWNED, make
+from genbot.cli import main
+
+CASES = [
+    # numbers: positive counts, 0 means 0 where 0 is allowed, finite and in range
+    (("evaluate", "afile", "quadruped/8", "--envs", "0"), "--envs: 0: expected a positive integer"),
+    (("evaluate", "afile", "quadruped/8", "--envs", "-4"), "--envs"),
+    (("evaluate", "afile", "quadruped/8", "--envs", "abc"), "'abc'"),
+    (("evaluate", "afile", "quadruped/8", "--seed", "-1"), "--seed"),
+    (("collect", "afile", "--steps", "0"), "--steps"),
+    (("collect", "afile", "--steps", "-5"), "--steps"),
+    (("train-expert", "quadruped/8", "--save-interval", "0"), "--save-interval"),
+    (("train-expert", "quadruped/8", "--threads", "-1"), "--threads"),
+    (("train-expert", "quadruped/8", "--iterations", "x"), "--iterations"),
+    (("train-expert", "quadruped/8", "--max-torque", "0"), "--max-torque"),
+    (("distill", "--data", "adir", "--epochs", "0"), "--epochs"),
+    (("distill", "--data", "adir", "--batch-size", "0"), "--batch-size"),
+    (("distill", "--data", "adir", "--lr", "0"), "--lr"),
+    (("distill", "--data", "adir", "--lr", "nan"), "--lr"),
+    (("distill", "--data", "adir", "--weight-decay", "-1"), "--weight-decay"),
+    (("distill", "--data", "adir", "--repeat", "0"), "--repeat"),
+    (("generate", "newdir", "--jobs", "0"), "--jobs"),
+    (("experts", "--robots", "quadruped:train", "--workers", "0"), "--workers"),
+    (("experts", "--robots", "quadruped:train", "--retries", "-1"), "--retries"),
+    (("experts", "--robots", "quadruped:train", "--gpus-per-task", "-0.5"), "--gpus-per-task"),
+    (("study", "tiny", "--workers", "0"), "--workers"),
+    (("study", "cpu-quadruped", "--max-experts", "-1"), "--max-experts"),
+    (("distill-online", "afile", "--rounds", "0"), "--rounds"),
+    (("distill-online", "afile", "--passes", "-1"), "--passes"),
+    (("distill-online", "afile", "--eval-every", "0"), "--eval-every"),
+    (("transfer", "afile", "--robot", "quadruped/8", "--max-speed", "0"), "--max-speed"),
+    (("deploy-sim", "x.onnx", "quadruped/8", "--seconds", "0"), "--seconds"),
+    (("deploy-sim", "x.onnx", "quadruped/8", "--vx", "inf"), "--vx"),
+    (("play", "afile", "quadruped/8", "--video", "v.mp4", "--curriculum", "2"), "--curriculum"),
+    (("play", "afile", "quadruped/8", "--video", "v.mp4", "--steps", "0"), "--steps"),
+    # the command line itself
+    ((), "required: command"),
+    (("bogus",), "invalid choice"),
+    (("evaluate",), "required: policy, robots"),
+    (("train-expert", "quadruped/8", "--backend", "gpu"), "invalid choice"),
+    (("distill", "--data", "adir", "--mode", "random"), "invalid choice"),
+    (("study", "tiny", "--from-zoo"), "for count plans"),
+    # robot files and ids
+    (("describe", "binary.urdf"), "well-formed"),
+    (("describe", "nan_limits.urdf"), "finite"),
+    (("describe", "inverted.urdf"), "lower"),
+    (("describe", "zero_effort.urdf"), "positive"),
+    (("describe", ""), "empty"),
+    (("describe", "adir"), "is a folder"),
+    (("describe", "quadruped/8", "--nominal", "bogus"), "--nominal"),
+    (("describe", "quadruped/8", "--class", "dogs"), "--class"),
+    (("generate", "newdir", "--ids", "quadruped/999"), "quadruped/999"),
+    (("split", "quadruped:train@2"), "2"),
+    (("transfer", "afile", "--robot", "missing.urdf"), "afile"),
+    # checkpoints: refused, never executed
+    (("evaluate", "pickle.pt", "quadruped/8"), "refused"),
+    (("evaluate", "truncated.pt", "quadruped/8"), "truncated.pt"),
+    (("evaluate", "binary.pt", "quadruped/8"), "binary.pt"),
+    (("evaluate", "whole.pt", "quadruped/8"), "whole.pt"),
+    (("export", "pickle.pt", "--onnx", "out.onnx"), "refused"),
+    (("collect", "truncated.pt", "--robot", "quadruped/8", "--out", "x.h5"), "truncated.pt"),
+    (("latents", "binary.pt", "--robots", "quadruped/8", "--out", "lat"), "binary.pt"),
+    (("deploy-sim", "missing.onnx", "quadruped/8"), "not found"),
+    (("deploy-sim", "truncated.onnx", "quadruped/8"), "not a readable ONNX model"),
+    (("deploy-sim", "adir", "quadruped/8"), "is a folder"),
+    # data files
+    (("validate-data", "foreign.h5"), "foreign.h5"),
+    (("validate-data", "truncated.h5"), "truncated.h5"),
+    (("validate-data", "binary.h5"), "binary.h5"),
+    (("distill", "--data", "adir"), "no .h5"),
+    (("distill", "--data", "h5dir", "--out", "student"), "foreign.h5"),
+    (("stats", "afile"), "is a file"),
+    (("study", "plan_list.json"), "JSON object"),
+    # output paths, checked before any work
+    (("train-expert", "quadruped/8", "--out", "afile"), "exists and is not a folder"),
+    (("train-expert", "quadruped/8", "--out", "afile/sub"), "afile is not a folder"),
+    (("collect", "afile", "--out", "adir"), "is a folder"),
+    (("distill", "--data", "h5dir", "--out", "afile"), "--out afile"),
+    (("latents", "afile", "--out", "afile"), "--out afile"),
+    (("study", "cpu-quadruped", "--work", "afile"), "--work afile"),
+    (("zoo", "verify", "--zoo", "afile"), "afile"),
+    (("evaluate", "zoo:../../etc", "quadruped/8"), "no such entry"),
+]
+
+
+def test_the_table_holds_at_least_sixty_inputs():
+    assert len(CASES) >= 60
+
+
+@pytest.mark.parametrize("args,needle", CASES, ids=[" ".join(a) or "(none)" for a, _ in CASES])
+def test_bad_input(tmp_path, monkeypatch, capsys, args, needle):
+    pwned = make(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    try:
+        code = main(list(args))
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("genbot: error:") and needle in lines[0], lines
+    assert not pwned.exists(), f"{PWNED}: a checkpoint ran code"
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert os.getcwd() == str(tmp_path)
