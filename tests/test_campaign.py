@@ -96,3 +96,10 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     again = json.loads((tmp_path / "again/results.json").read_text())
     assert not (tmp_path / "fresh").exists()
     assert again["points"] == summary["points"] and again["fit"] == summary["fit"] and again["zero_action"] == summary["zero_action"]
+
+    # The main job on that zoo: a student from its experts, held-out evaluation, ONNX, latents, deployment loop.
+    r = genbot("pipeline", "--zoo", "zoo", "--plan", "plan.json", "--out", "main", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "held-out quadrupeds it never saw" in r.stdout and "zero action" in r.stdout and "deployment loop" in r.stdout
+    assert (tmp_path / "main/zoo/student/mini/n02-s0/urma.onnx").is_file() and any((tmp_path / "main/latents").glob("*.png"))
+    assert not (tmp_path / "zoo/student/pipeline").exists()  # the repository's zoo is read, never written

@@ -211,10 +211,18 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    robot = _robot(args.robot, args)
+    from genbot.envs import EnvConfig
+    from genbot.experts.config import ENV_FIELDS_OWNED
+
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
         cfg = replace(cfg, mixed_precision=PRECISIONS[args.precision])
+    owned = [t for t in args.set or [] if t.split("=")[0].split(".")[:2] in [["env", f] for f in ENV_FIELDS_OWNED]]
+    if owned:
+        raise GenbotError(f"--set {owned[0]}: the expert config owns that field; use --set expert.{owned[0].split('.', 1)[1]}")
+    trees = _apply_sets({"env": EnvConfig(), "expert": cfg}, args.set)
+    cfg = trees["expert"]
+    robot = _robot(args.robot, args)
     total = args.iterations if args.iterations is not None else cfg.iterations_for(robot.description.robot_class)
     out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
     console = _console()
@@ -230,7 +238,8 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
             progress.update(task, completed=row["iteration"] + 1, status=status + f"  curriculum {row.get('/env/curriculum', 0):.2f}")
 
         metrics = train_expert(robot, out, cfg, iterations=total, backend=args.backend, device=args.device,
-                               resume=args.resume, robot_source=args.robot, on_iteration=update, verbose=args.verbose)
+                               resume=args.resume, robot_source=args.robot, on_iteration=update, verbose=args.verbose,
+                               env_config=trees["env"])
     console.print(f"done: {json.dumps(metrics)}")
 
 
@@ -239,6 +248,20 @@ def _policy(spec: str, device: str):
     from genbot.zoo import load_policy
 
     return load_policy(spec, device)
+
+
+def _apply_sets(trees: dict, assignments: list[str] | None) -> dict:
+    from genbot.config import apply_sets
+
+    return apply_sets(trees, assignments)
+
+
+def _policy_env(policy, assignments: list[str] | None):
+    """The env config a command runs a policy in: the policy's own run config (experts record it),
+    else the paper's MDP, with `--set env.FIELD=JSON` on top."""
+    from genbot.envs import EnvConfig
+
+    return _apply_sets({"env": getattr(policy, "env_config", None) or EnvConfig()}, assignments)["env"]
 
 
 def _urma(spec: str):
@@ -255,8 +278,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from genbot.io import atomic_write_json
 
     policy = _policy(args.policy, args.device)
-    results = [evaluate(policy, _robot(r, args), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed).summary()
-               for r in args.robots]
+    env_config = _policy_env(policy, args.set)
+    runs = [evaluate(policy, _robot(r, args), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed,
+                     env_config=env_config) for r in args.robots]
+    results = [r.summary() for r in runs]
     table = Table(title=f"evaluation of {args.policy} (curriculum 1, {args.envs} envs, up to 1000 steps)")
     for col in ("robot", "mean return", "std", "mean length", "fell", "xy error (m/s)"):
         table.add_column(col)
@@ -265,7 +290,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
                       f"{r['fall_fraction']:.0%}", f"{r['xy_tracking_error']:.3f}")
     _console().print(table)
     if args.json:
-        atomic_write_json(args.json, {"policy": str(args.policy), "results": results})
+        atomic_write_json(args.json, {"policy": str(args.policy), "results": [{**r.summary(), "config": r.config} for r in runs]})
 
 
 def cmd_collect(args: argparse.Namespace) -> None:
@@ -282,7 +307,8 @@ def cmd_collect(args: argparse.Namespace) -> None:
     console = _console()
     with _progress(console, "collect") as progress:
         task = progress.add_task("steps", total=args.steps, status="")
-        collect(policy, robot, out, cfg, source, on_block=lambda step: progress.update(task, completed=step), overwrite=args.overwrite)
+        collect(policy, robot, out, cfg, source, on_block=lambda step: progress.update(task, completed=step), overwrite=args.overwrite,
+                env_config=_policy_env(policy, args.set))
     info = validate(out)
     sizes = bytes_per_sample(robot.description.num_joints, 2 if args.float16 else 4)
     console.print(f"{out}: {info}; bytes per sample {sizes['genbot']} (paper layout {sizes['paper']}); file {out.stat().st_size} bytes")
@@ -328,7 +354,8 @@ def cmd_play(args: argparse.Namespace) -> None:
     from genbot.experts.play import play
 
     policy = _policy(args.policy, "cpu")
-    out = play(policy, _robot(args.robot, args), args.video, steps=args.steps, curriculum=args.curriculum)
+    out = play(policy, _robot(args.robot, args), args.video, steps=args.steps, curriculum=args.curriculum,
+               env_config=_policy_env(policy, args.set))
     print(f"video: {out}")
 
 
@@ -482,37 +509,54 @@ def cmd_deploy_sim(args: argparse.Namespace) -> None:
 
 
 def cmd_pipeline(args: argparse.Namespace) -> None:
-    from genbot.study.plan import load_plan
-    from genbot.study.runner import run_study
-
-    out = args.out
-    console = _console()
-    plan = load_plan(args.plan)
-    console.print(f"[bold]GenBot pipeline[/]: plan {plan.name} -> {out}")
-    summary = run_study(plan, out / "study", log=console.print)
-    best = out / "study" / "students" / f"all_{max(plan.fractions):g}" / "best.pt"
-    from genbot.policy.export import export_onnx
-    from genbot.policy.student import URMAPolicy
-
-    policy = URMAPolicy(best)
-    onnx_path = export_onnx(policy.model, out / "urma.onnx")
-    from genbot.analysis.latents import analyse
-    from genbot.generate.variants import parse_id
-
-    ids = sorted({e["robot"] for e in summary["evaluations"]} | set(policy.state["robots"]))
-    variants = [parse_id(i) for i in ids]
-    figures = analyse(policy.model, [_robot(i) for i in ids], ids, [v.robot_class for v in variants], [v.knees for v in variants], out / "latents", ("pca", "tsne"))
-    from genbot.deploy.loop import ControlLoop, SimulatedRobot
-    from genbot.policy.export import OnnxPolicyRunner
-
-    robot = _robot("quadruped/8")
-    loop = ControlLoop(SimulatedRobot(robot), OnnxPolicyRunner(onnx_path), robot, max_speed=0.8)
+    """The main job on the zoo's pretrained experts: distil a student, evaluate it on held-out
+    quadrupeds beside the zero-action baseline, export it to ONNX, plot its latents and run it in
+    the 50 Hz deployment loop on a robot it never saw."""
     import numpy as np
 
-    report = loop.run(2.0, lambda t: np.array([0.5, 0.0, 0.0]))
-    console.print(f"deployment loop (simulated quadruped/8, 2 s at 50 Hz): {json.dumps(report.summary())}")
-    console.print(f"[bold]done[/]. scaling figure: {out / 'study' / 'scaling.png'}; report: {out / 'study' / 'report.md'}; "
-                  f"points: {out / 'study' / 'points.csv'}; ONNX policy: {onnx_path}; latents: {figures[0].parent}")
+    from genbot.analysis.latents import analyse
+    from genbot.deploy.loop import ControlLoop, SimulatedRobot
+    from genbot.generate.variants import parse_id
+    from genbot.policy.export import OnnxPolicyRunner
+    from genbot.study.campaign import run_campaign
+    from genbot.study.plan import PIPELINE_ROBOTS, CountPlan, load_plan
+    from genbot.zoo import check_root
+
+    out, console, plan = args.out, _console(), load_plan(args.plan)
+    if not isinstance(plan, CountPlan):
+        raise GenbotError(f"--plan {args.plan}: the main job takes a count plan (pipeline, cpu-quadruped or a JSON file with counts)")
+    root = check_root(args.zoo, must_exist=True)
+    console.print(f"[bold]GenBot pipeline[/]: a student distilled from up to {PIPELINE_ROBOTS} pretrained experts of {root} -> {out}")
+    summary = run_campaign(plan, out / "study", root, out / "work", max_experts=0, log=console.print, student_root=out / "zoo",
+                           max_pool=PIPELINE_ROBOTS)
+    if not summary["students"]:
+        raise GenbotError(f"--zoo {root}: no expert of the plan's draw at or above the gate {plan.gate:g} "
+                          "(`genbot study cpu-quadruped --max-experts 1` trains one, about an hour on 2 cores)")
+    student = summary["students"][0]
+    entry_folder = out / "zoo" / student["student"]
+    policy = _urma(str(entry_folder / "urma.safetensors"))
+    tests = [r["robot"] for r in summary["per_robot"]]
+    ids = sorted(set(tests) | set(student["robots"]))
+    variants = [parse_id(i) for i in ids]
+    figures = analyse(policy.model, [_robot(i) for i in ids], ids, [v.robot_class for v in variants], [v.knees for v in variants],
+                      out / "latents", ("pca", "tsne"))
+    onnx_path = entry_folder / "urma.onnx"
+    robot = _robot(tests[0])
+    sim = SimulatedRobot(robot)
+    loop = ControlLoop(sim, OnnxPolicyRunner(onnx_path), robot, max_speed=0.8)
+    report = loop.run(4.0, lambda t: np.array([0.5, 0.0, 0.0]))
+    console.print(f"deployment loop (ONNX, simulated {tests[0]}, 4 s at 50 Hz, 0.5 m/s forward): "
+                  f"{json.dumps({**report.summary(), 'final_trunk_height': round(sim.trunk_height, 3)})}")
+    console.print(f"student on its {len(student['robots'])} training robot(s) ({', '.join(student['robots'])}): {student['own_mean']:.2f} "
+                  f"of 60, {student['own_ratio']:.2f}x their experts ({student['own_experts_mean']:.2f})")
+    zero = summary["zero_action"]
+    console.print(f"[bold]student on {len(tests)} held-out quadrupeds it never saw: {student['test_mean']:.2f} of 60, "
+                  f"{student['test_mean'] - zero:+.2f} over the zero-action baseline (nominal pose: {zero:.2f})[/]")
+    column = f"n{student['count']}"
+    for row in summary["per_robot"]:
+        console.print(f"  {row['robot']} ({row['knees']} knees, limit {row['limit']}, {row['geometry']}): student "
+                      f"{row[column]:.2f}, zero action {row['zero_action']:.2f}")
+    console.print(f"[bold]done[/]. report {out / 'study' / 'report.md'}; ONNX policy {onnx_path}; latents {figures[0].parent}")
 
 
 def cmd_zoo_list(args: argparse.Namespace) -> None:
@@ -636,6 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=COUNT)
     p.add_argument("--threads", type=POSITIVE, help="torch threads")
     p.add_argument("--verbose", action="store_true", help="also print rsl-rl's dump of both networks")
+    p.add_argument("--set", action="append", metavar="PATH=JSON", help="a config field, e.g. env.randomization.action_delay_chance=0.1 or expert.learning_rate=5e-4 (repeatable)")
     p.add_argument("--precision", choices=PRECISIONS,
                    help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
     _add_sim_args(p, None)
@@ -646,6 +691,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("policy", help="zoo id (zoo:expert/quadruped/0011), checkpoint, run folder or weights file")
     p.add_argument("robots", nargs="+")
     p.add_argument("--json", type=Path, help="write the results here")
+    p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the policy's run config, e.g. env.randomization.push_probability=0 (repeatable)")
     p.add_argument("--seed", type=COUNT, default=1)
     _add_sim_args(p, 256)
     _add_robot_file_args(p)
@@ -659,6 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--float16", action="store_true")
     p.add_argument("--compression", choices=("gzip", "lzf"))
     p.add_argument("--overwrite", action="store_true", help="replace an existing file recorded with other settings")
+    p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the expert's run config (repeatable)")
     _add_sim_args(p, 4096)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_collect)
@@ -755,9 +802,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_deploy_sim)
 
-    p = sub.add_parser("pipeline", help="the main job: the tiny study end to end, ONNX export, latents, deployment")
-    p.add_argument("--plan", default="tiny")
+    p = sub.add_parser("pipeline", help="the main job: a student from the zoo's experts, held-out evaluation, ONNX, latents, deployment")
     p.add_argument("--out", type=Path, default=Path("runs/pipeline"))
+    p.add_argument("--zoo", type=Path, help="zoo with the pretrained experts (default: $GENBOT_ZOO or the repository's zoo/)")
+    p.add_argument("--plan", default="pipeline", help="the count plan whose schedule and test robots it uses")
     p.set_defaults(func=cmd_pipeline)
 
     p = sub.add_parser("zoo", help="the model zoo: pretrained experts and students kept in the repository")
@@ -795,6 +843,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", type=Path, required=True)
     p.add_argument("--steps", type=POSITIVE, default=500)
     p.add_argument("--curriculum", type=UNIT_INTERVAL, default=0.0, help="randomisation level of the rollout")
+    p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the policy's run config (repeatable)")
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_play)
     for command in [*sub.choices.values(), *zoo.choices.values()]:

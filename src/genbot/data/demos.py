@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -79,7 +79,7 @@ def _create(path: Path, cfg: CollectConfig, robot: RobotModel, source: str, poli
 
 def collect(
     policy: Policy, robot: RobotModel, out: Path, cfg: CollectConfig, source: str,
-    on_block: Callable[[int], None] | None = None, overwrite: bool = False,
+    on_block: Callable[[int], None] | None = None, overwrite: bool = False, env_config: EnvConfig | None = None,
 ) -> Path:
     """Roll out `policy` deterministically at curriculum 1 and write `out` (resuming a partial file).
 
@@ -117,9 +117,13 @@ def collect(
             partial.unlink()
             start = 0
     out.parent.mkdir(parents=True, exist_ok=True)
+    # The MDP the expert was trained in (its run config, where recorded) at curriculum 1.
+    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    env_cfg = replace(base, num_envs=cfg.num_envs, backend=cfg.backend, device=cfg.device, seed=cfg.seed, fixed_curriculum=1.0)
     if start == 0:
         f = _create(partial, cfg, robot, source, policy.name)
-    env = LocomotionEnv(robot, EnvConfig(num_envs=cfg.num_envs, backend=cfg.backend, device=cfg.device, seed=cfg.seed + start, fixed_curriculum=1.0))
+        f.attrs["env_config"] = json.dumps(asdict(env_cfg))
+    env = LocomotionEnv(robot, replace(env_cfg, seed=cfg.seed + start))
     try:
         step = start
         while step < cfg.steps:

@@ -25,7 +25,6 @@ from genbot.generate.tables import TABLES
 
 # mjtConDataBit found | force, reduced to the net force over all matching contacts.
 _FOUND_FORCE, _NETFORCE = 1 | 2, 3
-SENSOR_DIM = 4  # found count, net force (3)
 
 
 def _contact_sensor(spec: mujoco.MjSpec, name: str, obj: tuple, ref: tuple) -> None:
@@ -62,7 +61,6 @@ def _floor_contacts_as_pairs(spec: mujoco.MjSpec) -> None:
 class Scene:
     """A compiled env model and everything the MDP needs to index it, as torch constants."""
 
-    robot: RobotModel
     model: mujoco.MjModel
     trunk: int
     feet: torch.Tensor  # body ids [F]
@@ -77,7 +75,6 @@ class Scene:
     soft_upper: torch.Tensor
     restricted: torch.Tensor  # bool [J]
     max_velocity: torch.Tensor
-    max_torque: torch.Tensor
     nominal_height: float
     feet_y_target: float
     foot_pairs: list[tuple[int, int]]
@@ -132,7 +129,6 @@ def build_scene(robot: RobotModel, device: str | torch.device = "cpu", floor_pai
         return torch.as_tensor(np.asarray(x), dtype=dtype, device=device)
 
     return Scene(
-        robot=robot,
         model=model,
         trunk=mujoco.mj_name2id(model, body, desc.trunk_body),
         feet=t(feet, torch.long),
@@ -147,7 +143,6 @@ def build_scene(robot: RobotModel, device: str | torch.device = "cpu", floor_pai
         soft_upper=t(desc.soft_upper),
         restricted=t([n in desc.restricted_joints for n in desc.joint_names], torch.bool),
         max_velocity=t(desc.max_velocity),
-        max_torque=t(desc.max_torque),
         nominal_height=robot.measurements.spawn_height,
         feet_y_target=_feet_y_distance(model, robot, feet, pairs),
         foot_pairs=pairs,

@@ -142,6 +142,11 @@ PRESETS: dict[str, ExpertConfig] = {
 }
 
 
+ENV_FIELDS_OWNED = ("num_envs", "seed", "curriculum_step", "full_weight_penalties", "critic_randomization")
+"""EnvConfig fields an expert run takes from its ExpertConfig (the preset couples them to PPO's
+batch and pace): `--set expert.FIELD`, never `--set env.FIELD`."""
+
+
 PRECISIONS: dict[str, bool | None] = {"auto": None, "bf16": True, "fp32": False}
 """`--precision` names for ExpertConfig.mixed_precision."""
 

@@ -8,7 +8,7 @@ humanoids); the robot's score is the mean over envs. Works for any `Policy`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import torch
@@ -18,6 +18,23 @@ from genbot.envs.config import RandomizationConfig
 from genbot.envs.locomotion import xy_tracking_error
 from genbot.experts.policy import Policy
 from genbot.generate.robot import RobotModel
+
+
+@dataclass(frozen=True)
+class EvalProtocol:
+    """The paper's protocol as a config applied on top of a run's env config: every env at
+    curriculum `curriculum` (full randomisation of the run's ranges, noise, pushes), the paper's
+    reward as the common metric whatever reward the run trained with, fixed envs and seed."""
+
+    curriculum: float = 1.0
+    reward_preset: str = "paper"
+    num_envs: int = 256
+    seed: int = 1
+
+    def apply(self, env: EnvConfig, backend: str | None = None, device: str | None = None) -> EnvConfig:
+        return replace(env, fixed_curriculum=self.curriculum, reward_preset=self.reward_preset, reward_overrides={},
+                       full_weight_penalties=(), num_envs=self.num_envs, seed=self.seed,
+                       backend=backend or env.backend, device=device or env.device)
 
 
 @dataclass
@@ -34,18 +51,26 @@ class Evaluation:
     (a trot keeps one foot of each pair down; a bound lifts a pair together, which T15 penalises)."""
     terms: dict[str, float]
     returns: list[float]
+    config: dict[str, Any] = field(default_factory=dict)
+    """The env config the evaluation ran (the protocol applied to the run's own)."""
 
     def summary(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "returns"}
+        return {k: v for k, v in self.__dict__.items() if k not in ("returns", "config")}
 
 
 def evaluate(
     policy: Policy, robot: RobotModel, name: str, num_envs: int = 256, backend: str = "cpu", device: str = "cpu",
     seed: int = 1, max_speed: float | None = None, randomization: RandomizationConfig | None = None,
+    env_config: EnvConfig | None = None,
 ) -> Evaluation:
-    """`randomization` replaces the paper's Table 1 ranges (diagnostics: which randomisation costs what)."""
-    env = LocomotionEnv(robot, EnvConfig(num_envs=num_envs, backend=backend, device=device, seed=seed, fixed_curriculum=1.0,
-                                         randomization=randomization or RandomizationConfig()))
+    """Under the protocol, on top of `env_config` (default: the policy's own run config where it
+    records one, else the paper's MDP). `randomization` replaces the ranges (diagnostics: which
+    randomisation costs what)."""
+    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    if randomization is not None:
+        base = replace(base, randomization=randomization)
+    cfg = EvalProtocol(num_envs=num_envs, seed=seed).apply(base, backend, device)
+    env = LocomotionEnv(robot, cfg)
     n = num_envs
     total, length = torch.zeros(n), torch.zeros(n)
     error = torch.zeros(n)
@@ -77,5 +102,5 @@ def evaluate(
         mean_length=float(length.mean()), fall_fraction=float(fell.float().mean()),
         xy_tracking_error=float((error / length.clamp(min=1)).mean()),
         pair_airborne=(airborne / max(stepped_on, 1.0)).tolist(),
-        terms={k: v for k, v in terms.items()}, returns=total.tolist(),
+        terms={k: v for k, v in terms.items()}, returns=total.tolist(), config=asdict(cfg),
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -14,10 +15,12 @@ from genbot.io import atomic_write_bytes
 
 
 def play(policy: Policy, robot: RobotModel, out: Path, steps: int = 500, curriculum: float = 0.0,
-         width: int = 640, height: int = 480, seed: int = 0) -> Path:
+         width: int = 640, height: int = 480, seed: int = 0, env_config: EnvConfig | None = None) -> Path:
+    """`env_config` (default: the policy's own run config, else the paper's MDP) at `curriculum`."""
     import imageio.v2 as imageio
 
-    env = LocomotionEnv(robot, EnvConfig(num_envs=1, seed=seed, fixed_curriculum=curriculum))
+    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    env = LocomotionEnv(robot, replace(base, num_envs=1, seed=seed, fixed_curriculum=curriculum, backend="cpu", device="cpu"))
     model = env.scene.model
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()

@@ -18,6 +18,7 @@ import torch
 from genbot import spec
 from genbot.envs import LocomotionEnv
 from genbot.errors import GenbotError
+from genbot.experts.run_config import run_env_config
 from genbot.experts.train import LATEST, load_checkpoint
 from genbot.io import atomic_write_bytes, read_safetensors
 
@@ -109,6 +110,8 @@ class ExpertPolicy:
             raise GenbotError(f"policy {path}: weights do not fit the network its config describes ({str(e).splitlines()[0]})") from None
         self.model.eval()
         self.device = device
+        self.env_config = run_env_config(path)
+        """The MDP the expert was trained in (its run's config.json or zoo entry), None if unrecorded."""
 
     def act(self, env: LocomotionEnv) -> torch.Tensor:
         if env.num_actions != self.num_joints:

@@ -18,7 +18,7 @@ import signal
 import threading
 import time
 from contextlib import contextmanager, redirect_stdout
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -142,6 +142,7 @@ def train_expert(
     on_iteration: Callable[[dict[str, Any]], None] | None = None,
     max_seconds: float | None = None,
     verbose: bool = False,
+    env_config: EnvConfig | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) and return the final metrics; checkpoints land in `out`.
 
@@ -152,8 +153,9 @@ def train_expert(
 
     desc = robot.description
     total = iterations if iterations is not None else cfg.iterations_for(desc.robot_class)
-    env_cfg = EnvConfig(num_envs=cfg.num_envs, backend=backend, device=device, seed=cfg.seed, curriculum_step=cfg.curriculum_step,
-                        full_weight_penalties=tuple(cfg.full_weight_penalties), critic_randomization=cfg.critic_randomization)
+    env_cfg = replace(env_config or EnvConfig(), num_envs=cfg.num_envs, backend=backend, device=device, seed=cfg.seed,
+                      curriculum_step=cfg.curriculum_step, full_weight_penalties=tuple(cfg.full_weight_penalties),
+                      critic_randomization=cfg.critic_randomization)
     latest = out / LATEST
     if latest.exists() and not resume:
         raise GenbotError(f"{out}: holds a training run already; pass --resume to continue it or choose another --out")
@@ -175,7 +177,7 @@ def train_expert(
     atomic_write_json(
         out / "config.json",
         {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
-         "env": {k: v for k, v in asdict(env_cfg).items() if k != "randomization"}, "iterations": total,
+         "env": asdict(env_cfg), "iterations": total,
          "backend": backend, "device": device, "machine": machine_line(), "commit": project_commit()},
     )
     writer = SummaryWriter(str(out / "tb"), purge_step=start)

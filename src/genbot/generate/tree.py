@@ -66,9 +66,6 @@ class Tree:
         self.joints.append(joint)
         return link
 
-    def children(self, link: str) -> list[Joint]:
-        return [j for j in self.joints if j.parent == link]
-
     @property
     def actuated_joints(self) -> list[Joint]:
         return [j for j in self.joints if j.actuated]

@@ -2,7 +2,7 @@
 
 A `BatchedSim` runs `num_envs` copies of one compiled MjModel. Everything the environment reads
 or writes is a torch tensor of shape (num_envs, ...) on the backend's device: state (qpos, qvel,
-ctrl) is writable in place, outputs (xpos, xquat, sensordata, actuator_force) are read-only views
+ctrl) is writable in place, outputs (xpos, sensordata, actuator_force) are read-only views
 refreshed by every call, and `param(name)` gives writable per-env copies of model fields for
 domain randomisation. The environment never touches MuJoCo or Warp objects directly.
 """
@@ -29,8 +29,8 @@ PARAM_FIELDS: tuple[str, ...] = (
 )
 """Model fields the environment may randomise per env (MuJoCo names; `opt.` for options)."""
 
-OUTPUT_FIELDS: tuple[str, ...] = ("xpos", "xquat", "cvel", "sensordata", "actuator_force", "qacc")
-"""Body poses, body velocities (com-based 6D), sensors (per-body contact forces), actuator forces."""
+OUTPUT_FIELDS: tuple[str, ...] = ("xpos", "sensordata", "actuator_force")
+"""Body positions, sensors (per-body contact forces), actuator forces: what the env reads."""
 
 
 class BatchedSim(ABC):

@@ -20,7 +20,7 @@ the zero-action baseline the zoo keeps at `study/<plan>/baseline.json`.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -183,9 +183,9 @@ def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.
     return entry if same else None
 
 
-def train_student(plan: CountPlan, student: CurveStudent, root: Path, work: Path, largest: bool,
-                  log: Callable[[str], None]) -> store.Entry:
-    """Demonstrations from the zoo experts, offline distillation, evaluation, zoo entry."""
+def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: Path, largest: bool) -> store.Entry:
+    """Demonstrations from the zoo's experts (`root`), offline distillation, evaluation, and the
+    student's entry in `students_at`."""
     from genbot.data.demos import CollectConfig, collect
     from genbot.distill.train import DistillConfig, distill
     from genbot.generate.importer import import_robot
@@ -210,17 +210,22 @@ def train_student(plan: CountPlan, student: CurveStudent, root: Path, work: Path
                   "train": _evaluate_all(policy, list(student.robots), cache, plan)}
     notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
              "data_fraction": student.data_fraction}
-    return store.add_student(folder, f"{plan.name}/{student.name}", root, evaluation=evaluation, replace=True, notes=notes,
+    return store.add_student(folder, f"{plan.name}/{student.name}", students_at, evaluation=evaluation, replace=True, notes=notes,
                              onnx=largest)
 
 
 def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
                  max_experts: int | None = None, experts_only: bool = False, executor: str = "local", workers: int = 1,
-                 log: Callable[[str], None] = print) -> dict[str, Any]:
+                 log: Callable[[str], None] = print, student_root: Path | None = None,
+                 max_pool: int | None = None) -> dict[str, Any]:
+    """`student_root` keeps students and the baseline apart from the experts' zoo (the main job
+    reads the repository's zoo and writes into its own folder); `max_pool` caps the passed experts
+    the curve uses, and the counts with them."""
     from genbot.study.campaign_report import write_outputs
 
     root = Path(root or store.default_root())
     work = Path(work or Path("runs") / plan.name)
+    students_at = Path(student_root or root)
     if not from_zoo and max_experts != 0:
         train_missing(plan, root, work, max_experts, executor, workers, log)
     experts, beyond = expert_entries(plan, root)
@@ -229,14 +234,17 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
         + (f"; {len(beyond)} more beyond the first missing one, unused: {', '.join(beyond)}" if beyond else ""))
     if experts_only:
         return {"experts": len(experts), "passed": len(passed)}
+    if max_pool is not None:
+        passed = passed[:max_pool]
+        plan = replace(plan, counts=(len(passed),)) if passed else plan
     students = design(plan, passed)
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     entries: dict[str, store.Entry] = {}
     for student in students:
-        entry = _student_entry(plan, student, root)
+        entry = _student_entry(plan, student, students_at)
         if entry is None and not from_zoo:
-            entry = train_student(plan, student, root, work, student.curve == "C2" and student.count == largest, log)
+            entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest)
             test = entry.data["evaluation"]["test"]
             log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
         if entry is not None:
@@ -245,4 +253,4 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     if missing:
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
-    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, root, work, from_zoo))
+    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo))

@@ -222,13 +222,19 @@ class CountPlan:
         return asdict(self)
 
 
+PIPELINE_ROBOTS = 2
+"""The main job distils this many of the zoo's passed experts (the first in the draw's order), so
+its cost stays fixed as the zoo grows: about 6 minutes of distillation per robot on 2 cores."""
+
 COUNT_PLANS: dict[str, CountPlan] = {
     "cpu-quadruped": CountPlan(name="cpu-quadruped"),
+    "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,)),
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline for 8
 epochs from 600 x 256 samples per robot (0.96x of its expert on quadruped/11 in 355 s per robot:
-docs/experiments/2026-12-17-zoo-physics-distillation.md)."""
+docs/experiments/2026-12-17-zoo-physics-distillation.md). `pipeline` is the main job's: the same
+schedule on the zoo's first `PIPELINE_ROBOTS` passed experts, tested on 4 held-out quadrupeds."""
 
 
 PLANS: dict[str, Plan] = {
