@@ -82,3 +82,21 @@ def test_a_bad_plan_fails_before_any_stage(tmp_path, plan, needle):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
     assert not (tmp_path / "study").exists()
+
+
+@pytest.mark.slow
+def test_a_run_on_a_robot_file_still_finds_its_robot_from_another_folder(tmp_path):
+    from conftest import ROBOTS, shared_file
+
+    urdf = tmp_path / "robots" / "go2.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text(shared_file(ROBOTS / "unitree_go2.urdf").read_text())
+    (tmp_path / "a").mkdir()
+    r = genbot("train-expert", "../robots/go2.urdf", "--iterations", "1", "--envs", "8", "--out", "run", cwd=tmp_path / "a")
+    assert r.returncode == 0, r.stderr
+    config = json.loads((tmp_path / "a/run/config.json").read_text())
+    assert config["robot"] == "../../robots/go2.urdf"  # relative to the run folder
+    (tmp_path / "b").mkdir()
+    r = genbot("collect", "../a/run", "--steps", "10", "--envs", "4", "--out", "demo.h5", cwd=tmp_path / "b")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "b/demo.h5").is_file()

@@ -213,6 +213,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
         torch.set_num_threads(args.threads)
     from genbot.envs import EnvConfig
     from genbot.experts.config import ENV_FIELDS_OWNED
+    from genbot.generate.variants import is_id
 
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
@@ -224,7 +225,9 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     cfg = trees["expert"]
     robot = _robot(args.robot, args)
     total = args.iterations if args.iterations is not None else cfg.iterations_for(robot.description.robot_class)
-    out = args.out or Path("runs") / "experts" / args.robot.replace("/", "_")
+    out = args.out or Path("runs") / "experts" / _slug(args.robot)
+    # A robot file is recorded relative to the run folder, so the run still finds it from elsewhere.
+    source = args.robot if is_id(args.robot) else os.path.relpath(Path(args.robot).resolve(), out.resolve())
     console = _console()
     console.print(f"training {args.robot} ({robot.description.robot_class}, {robot.description.num_joints} joints), preset {args.preset}: "
                   f"{cfg.num_envs} envs x {cfg.num_steps_per_env} steps x {total} iterations, "
@@ -238,7 +241,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
             progress.update(task, completed=row["iteration"] + 1, status=status + f"  curriculum {row.get('/env/curriculum', 0):.2f}")
 
         metrics = train_expert(robot, out, cfg, iterations=total, backend=args.backend, device=args.device,
-                               resume=args.resume, robot_source=args.robot, on_iteration=update, verbose=args.verbose,
+                               resume=args.resume, robot_source=source, on_iteration=update, verbose=args.verbose,
                                env_config=trees["env"])
     console.print(f"done: {json.dumps(metrics)}")
 

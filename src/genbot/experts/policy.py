@@ -18,8 +18,9 @@ import torch
 from genbot import spec
 from genbot.envs import LocomotionEnv
 from genbot.errors import GenbotError
-from genbot.experts.run_config import run_env_config
+from genbot.experts.run_config import config_file_near, run_env_config
 from genbot.experts.train import LATEST, load_checkpoint
+from genbot.generate.variants import is_id
 from genbot.io import atomic_write_bytes, read_safetensors
 
 ACTOR_FORMAT = "genbot-expert-actor/1"
@@ -80,6 +81,17 @@ def _expert_infos(state: Any, path: Path) -> dict[str, Any]:
     return infos
 
 
+def robot_near(robot: str | None, path: Path) -> str | None:
+    """A checkpoint's robot: a GenBot id as it is; a robot file recorded relative to its run folder
+    (what `train-expert` stores) resolved against that folder, from wherever the policy is loaded."""
+    if not robot or is_id(robot) or Path(robot).is_absolute():
+        return robot
+    found = config_file_near(path)
+    if found is not None and (found[0].parent / robot).exists():
+        return str((found[0].parent / robot).resolve())
+    return robot
+
+
 class ExpertPolicy:
     """An expert from a training checkpoint (`.pt`, a run folder) or a zoo actor file (`.safetensors`)."""
 
@@ -97,7 +109,7 @@ class ExpertPolicy:
             infos = _expert_infos(state, path)
             num_joints, robot, actor_cfg = int(infos["num_joints"]), infos.get("robot"), dict(infos["train_cfg"]["actor"])
             weights = state["actor_state_dict"]
-        self.name, self.num_joints, self.robot = str(path), num_joints, robot
+        self.name, self.num_joints, self.robot = str(path), num_joints, robot_near(robot, path)
         actor_cfg.pop("class_name", None)
         weights = {k: v.float() if v.is_floating_point() else v for k, v in weights.items()}
         first = next(v for k, v in weights.items() if k.startswith("mlp.") and k.endswith("weight"))

@@ -65,6 +65,11 @@ def class_size(robot_class: str) -> int:
 _ID = re.compile(r"^(humanoid|quadruped|hexapod)/(\d+)$")
 
 
+def is_id(text: str) -> bool:
+    """Whether `text` has the shape of a GenBot id (CLASS/INDEX), as opposed to a robot file path."""
+    return bool(_ID.match(text.strip()))
+
+
 def parse_id(text: str) -> Variant:
     """`quadruped/8` or `quadruped/0008` -> its Variant; a clear error for anything else."""
     match = _ID.match(text.strip())
