@@ -482,6 +482,19 @@ def cmd_transfer(args: argparse.Namespace) -> None:
         atomic_write_json(args.json, {"policy": str(args.policy), "robot": args.robot, "max_speed": args.max_speed, "results": rows})
 
 
+def cmd_gallery(args: argparse.Namespace) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from genbot.analysis.gallery import gallery
+    from genbot.generate.splits import select
+
+    ids = [r.id for r in select(args.robots)]
+    console = _console()
+    with _progress(console, "gallery") as progress:
+        task = progress.add_task("robots", total=len(ids), status="")
+        result = gallery(ids, args.out, jobs=args.jobs, on_done=lambda row: progress.advance(task))
+    console.print(f"{result['robots']} robots: {args.out / 'index.html'}; sheets {', '.join(str(args.out / s) for s in result['sheets'].values())}")
+
+
 def cmd_latents(args: argparse.Namespace) -> None:
     from genbot.analysis.latents import METHODS, analyse
     from genbot.generate.splits import select
@@ -787,6 +800,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--envs", type=POSITIVE, default=256)
     p.add_argument("--json", type=Path)
     p.set_defaults(func=cmd_transfer)
+
+    p = sub.add_parser("gallery", help="thumbnails of many robots: a contact sheet per class and an index.html grid")
+    p.add_argument("out", type=Path)
+    p.add_argument("--robots", default="all", help="selection (default: all 1,012 robots)")
+    p.add_argument("--jobs", type=POSITIVE, help="render processes (default: all cores)")
+    p.set_defaults(func=cmd_gallery)
 
     p = sub.add_parser("latents", help="t-SNE/PCA/UMAP of a URMA's action and joint-description latents")
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
