@@ -214,6 +214,7 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
     from genbot.envs import EnvConfig
     from genbot.experts.config import ENV_FIELDS_OWNED
     from genbot.generate.variants import is_id
+    from genbot.host import check_device
 
     cfg = expert_config(args.preset, num_envs=args.envs, save_interval=args.save_interval, seed=args.seed)
     if args.precision:
@@ -223,6 +224,9 @@ def cmd_train_expert(args: argparse.Namespace) -> None:
         raise GenbotError(f"--set {owned[0]}: the expert config owns that field; use --set expert.{owned[0].split('.', 1)[1]}")
     trees = _apply_sets({"env": EnvConfig(), "expert": cfg}, args.set)
     cfg = trees["expert"]
+    args.backend = args.backend or cfg.backend
+    args.device = args.device or ("cuda:0" if args.backend == "warp" else "cpu")
+    check_device(args.backend, args.device)
     robot = _robot(args.robot, args)
     total = args.iterations if args.iterations is not None else cfg.iterations_for(robot.description.robot_class)
     out = args.out or Path("runs") / "experts" / _slug(args.robot)
@@ -651,9 +655,13 @@ def _add_robot_file_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-torque", type=POSITIVE_FLOAT, help="torque limit for MJCF joints with no actuator or force range (N m)")
 
 
-def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None) -> None:
-    p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
-    p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
+def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None, preset_backend: bool = False) -> None:
+    if preset_backend:
+        p.add_argument("--backend", choices=("cpu", "warp"), help="physics backend (default: the preset's)")
+        p.add_argument("--device", help="torch/warp device, e.g. cuda:0 (default: cuda:0 for warp, else cpu)")
+    else:
+        p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
+        p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
     p.add_argument("--envs", type=POSITIVE, default=envs_default, help="parallel envs")
 
 
@@ -688,7 +696,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train-expert", help="train one robot's PPO expert (rsl-rl)")
     p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
-    p.add_argument("--preset", default="cpu", help="paper (Table 3) or cpu (512 envs, sized for 2 cores)")
+    p.add_argument("--preset", default="cpu", help="paper (Table 3), cpu (512 envs, sized for 2 cores) or gpu (Table 3 on MuJoCo Warp, bf16 where native)")
     p.add_argument("--iterations", type=COUNT, help="PPO iterations (default: the preset's for the class)")
     p.add_argument("--out", type=Path, help="run folder (default runs/experts/<robot>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
@@ -699,7 +707,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="a config field, e.g. env.randomization.action_delay_chance=0.1 or expert.learning_rate=5e-4 (repeatable)")
     p.add_argument("--precision", choices=PRECISIONS,
                    help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
-    _add_sim_args(p, None)
+    _add_sim_args(p, None, preset_backend=True)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_train_expert)
 
@@ -881,7 +889,11 @@ checks its own, and `stats OUT` reads one)."""
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
+    from genbot.host import check_device
     from genbot.io import output_dir, output_file
+
+    if getattr(args, "backend", None) and getattr(args, "device", None):
+        check_device(args.backend, args.device)
 
     for name in OUTPUT_FILES:
         value = getattr(args, name, None)

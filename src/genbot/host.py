@@ -64,3 +64,24 @@ def die_with_parent() -> None:
         return
     if os.getppid() == 1:  # the parent died before the call
         os._exit(1)
+
+
+def check_device(backend: str, device: str) -> None:
+    """One error line, before any work, for a device this machine does not have."""
+    from genbot.errors import GenbotError
+
+    if backend not in ("cpu", "warp"):
+        raise GenbotError(f"--backend {backend}: expected cpu or warp")
+    if device == "cpu":
+        return
+    if not device.startswith("cuda"):
+        raise GenbotError(f"--device {device}: expected cpu or cuda[:N]")
+    if backend == "cpu":
+        raise GenbotError(f"--device {device}: the cpu backend (mujoco.batch) runs on the CPU; use --backend warp for a GPU")
+    import torch
+
+    if not torch.cuda.is_available():
+        raise GenbotError(f"--device {device}: no CUDA device on this machine (torch {torch.__version__})")
+    index = int(device.split(":")[1]) if ":" in device else 0
+    if index >= torch.cuda.device_count():
+        raise GenbotError(f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s), 0..{torch.cuda.device_count() - 1}")

@@ -66,6 +66,9 @@ class ExpertConfig:
     orthogonal_init: bool = True
     """The released networks' initialisation (`train.orthogonal_init`; the paper is silent);
     False keeps rsl-rl-lib's default PyTorch initialisation."""
+    backend: str = "cpu"
+    """The physics backend the preset is sized for (`cpu`: mujoco.batch; `warp`: MuJoCo Warp on a
+    GPU, its decimated step captured as a CUDA graph); `--backend` overrides it."""
     mixed_precision: bool | None = False
     """bfloat16 autocast in the PPO update (rsl-rl's `use_mixed_precision`) and in the rollout's
     network passes, so both see the same policy (`train.rollout_precision`); None = where native."""
@@ -139,7 +142,11 @@ PRESETS: dict[str, ExpertConfig] = {
         full_weight_penalties=("T15_symmetry",),
         mixed_precision=None,
     ),
+    "gpu": ExpertConfig(preset="gpu", backend="warp", save_interval=500, mixed_precision=None),
 }
+"""`gpu` is Table 3 exactly (4,096 envs, the paper's iterations and curriculum) on MuJoCo Warp with
+bf16 autocast in the PPO update where the GPU computes it natively; it is unmeasured on a GPU so
+far (`benchmarks/gpu_check.sh` measures it when one is lent)."""
 
 
 ENV_FIELDS_OWNED = ("num_envs", "seed", "curriculum_step", "full_weight_penalties", "critic_randomization")
