@@ -281,3 +281,15 @@ def test_validate_finds_a_non_finite_value_anywhere_and_distill_stops_on_it(tmp_
     with pytest.raises(GenbotError, match="non-finite loss"):
         distill([tmp_path / "bad_actions.h5"], tmp_path / "student", cfg)
     assert not (tmp_path / "student" / "metrics.json").exists()
+
+
+def test_collect_refuses_non_finite_samples_and_keeps_nothing(tmp_path, robot):
+    class NaNPolicy:
+        name = "nan"
+
+        def act(self, env):
+            return torch.full((env.num_envs, env.num_actions), float("nan"))
+
+    with pytest.raises(GenbotError, match="non-finite"):
+        collect(NaNPolicy(), robot, tmp_path / "x.h5", CollectConfig(steps=20, num_envs=4), "quadruped/8")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -141,7 +141,7 @@ def collect(
             arrays = {name: np.stack(values) for name, values in buffers.items()}
             for name in ("joint_obs", "general_obs", "actions"):
                 if not np.isfinite(arrays[name]).all():
-                    raise GenbotError(f"collect {out}: non-finite {name} in steps {step}-{step + block - 1}; nothing of them was written")
+                    raise GenbotError(f"collect {out}: non-finite {name} in steps {step}-{step + block - 1}; nothing was written")
             for name, values in arrays.items():
                 f[name][step : step + block] = values
             step += block
@@ -149,6 +149,10 @@ def collect(
             f.flush()
             if on_block is not None:
                 on_block(step)
+    except GenbotError:  # non-finite samples: nothing of this collection is kept (an interrupt keeps it to resume)
+        f.close()
+        partial.unlink(missing_ok=True)
+        raise
     finally:
         f.close()
     os.replace(partial, out)
