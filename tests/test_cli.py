@@ -44,8 +44,9 @@ def test_generate_stats_describe_split(tmp_path):
         (("validate-data", "missing.h5"), "not found"),
         (("transfer", "missing.pt", "--robot", "quadruped/8"), "policy missing.pt"),
         (("distill", "--data", "afile"), "--data afile"),
-        (("train-expert", "quadruped/8", "--preset", "gpu"), "--preset gpu"),
-        (("train-expert", "quadruped/8", "--iterations", "-3"), "--iterations -3"),
+        (("train-expert", "quadruped/8", "--preset", "huge"), "--preset huge"),
+        (("train-expert", "quadruped/8", "--preset", "gpu"), "no CUDA device"),
+        (("train-expert", "quadruped/8", "--iterations", "-3"), "--iterations: -3"),
         (("evaluate", "afile", "quadruped/8", "--json", "adir"), "--json adir: is a folder"),
         (("export", "afile", "--onnx", "nodir/x.onnx"), "folder nodir does not exist"),
         (("play", "afile", "quadruped/8", "--video", "missing/dir/x.mp4"), "does not exist"),
@@ -72,7 +73,8 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle)
     [
         ('{"fractions": [-0.5]}', "fractions"), ('{"fractions": [0]}', "fractions"), ('{"fractions": [2.0]}', "fractions"),
         ('{"fractions": 0.5}', "expected a list"), ('{"curves": ["C99"]}', "curves"), ('{"seed": "x"}', "seed"),
-        ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "gpu"}', "expert_preset"),
+        ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "huge"}', "expert_preset"),
+        ('{"expert_preset": "gpu"}', "no CUDA device"),
         ('{"collect_envs": 0}', "collect_envs"), ('[1, 2]', "JSON object"), ('{"bogus": 1}', "unknown field"),
     ],
 )

@@ -499,6 +499,15 @@ def cmd_gallery(args: argparse.Namespace) -> None:
     console.print(f"{result['robots']} robots: {args.out / 'index.html'}; sheets {', '.join(str(args.out / s) for s in result['sheets'].values())}")
 
 
+def cmd_view(args: argparse.Namespace) -> None:
+    from genbot.analysis.viewer import PolicyViewer
+
+    policy = _policy(args.policy, "cpu") if args.policy else None
+    viewer = PolicyViewer(_robot(args.robot, args), args.robot, policy, host=args.host, port=args.port, curriculum=args.curriculum)
+    print(f"genbot view: {args.robot} at {viewer.url} (Ctrl-C to stop)", flush=True)
+    viewer.run(args.seconds)
+
+
 def cmd_latents(args: argparse.Namespace) -> None:
     from genbot.analysis.latents import METHODS, analyse
     from genbot.generate.splits import select
@@ -748,7 +757,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", help="Ray cluster address (default: start Ray locally)")
     p.add_argument("--gpus-per-task", type=NONNEGATIVE_FLOAT, default=0.0)
     p.add_argument("--retries", type=COUNT, default=2)
-    _add_sim_args(p, None)
+    _add_sim_args(p, None, preset_backend=True)
     p.set_defaults(func=cmd_experts)
 
     p = sub.add_parser("distill", help="distill demonstrations into one URMA policy")
@@ -814,6 +823,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", default="all", help="selection (default: all 1,012 robots)")
     p.add_argument("--jobs", type=POSITIVE, help="render processes (default: all cores)")
     p.set_defaults(func=cmd_gallery)
+
+    p = sub.add_parser("view", help="a browser viewer: the robot at its nominal pose, or driven by a policy with command sliders")
+    p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
+    p.add_argument("--policy", help="zoo id, checkpoint, run folder or weights file (default: hold the nominal pose)")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0 to reach it from other machines)")
+    p.add_argument("--port", type=COUNT, default=8080, help="port (0: any free one)")
+    p.add_argument("--curriculum", type=UNIT_INTERVAL, default=0.0, help="randomisation level (0: none, no pushes)")
+    p.add_argument("--seconds", type=POSITIVE_FLOAT, help="stop after this long (default: run until Ctrl-C)")
+    _add_robot_file_args(p)
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("latents", help="t-SNE/PCA/UMAP of a URMA's action and joint-description latents")
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")

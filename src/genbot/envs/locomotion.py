@@ -351,6 +351,11 @@ class LocomotionEnv(VecEnv):
         return TensorDict({"actor": actor, "critic": torch.cat(critic_parts, 1)}, batch_size=[n], device=self.device)
 
     @property
+    def state(self) -> dict[str, torch.Tensor]:
+        """The current state as the rewards see it (q, qd, torque, height, contacts, ...): read it, never write it."""
+        return self._state
+
+    @property
     def trunk_linear_velocity(self) -> torch.Tensor:
         """Trunk linear velocity in the trunk frame at the current state, [N, 3]."""
         return self._state["lin_vel"]

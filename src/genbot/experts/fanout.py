@@ -112,13 +112,22 @@ def run_ray(jobs: list[ExpertJob], address: str | None, gpus_per_task: float, cp
 
 def run_experts(
     robot_ids: list[str], root: Path, preset: str, executor: str = "local", workers: int = 1,
-    iterations: int | None = None, num_envs: int | None = None, backend: str = "cpu", device: str = "cpu",
+    iterations: int | None = None, num_envs: int | None = None, backend: str | None = None, device: str | None = None,
     address: str | None = None, gpus_per_task: float = 0.0, cpus_per_task: float = 1.0, retries: int = 2,
     on_done: Callable[[dict], None] = lambda row: None, num_cpus: int | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
+    """`backend`/`device` default to the preset's backend (cuda:0 for warp), checked before any job starts."""
+    from genbot.experts.config import PRESETS
+    from genbot.host import check_device
+
     if executor not in EXECUTORS:
         raise GenbotError(f"--executor {executor}: expected one of {', '.join(EXECUTORS)}")
+    if preset not in PRESETS:
+        raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
+    backend = backend or PRESETS[preset].backend
+    device = device or ("cuda:0" if backend == "warp" else "cpu")
+    check_device(backend, device)
     threads = 1 if executor == "local" and workers > 1 else None
     jobs = [
         ExpertJob(rid, str(run_folder(root, rid)), preset, iterations, num_envs, backend, device, threads, dict(overrides or {}))

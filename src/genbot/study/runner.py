@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES
 from genbot.io import atomic_write_json, read_json
 from genbot.study.plan import Plan
@@ -94,6 +95,14 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
     from genbot.policy.urma import URMA_PRESETS
     from genbot.study.report import write_outputs
 
+    from genbot.experts.config import PRESETS
+    from genbot.host import check_device
+
+    backend = PRESETS[plan.expert_preset].backend  # a gpu plan on a machine without one fails here, not at stage 1
+    try:
+        check_device(backend, "cuda:0" if backend == "warp" else "cpu")
+    except GenbotError as e:
+        raise GenbotError(f"plan {plan.name}: expert_preset {plan.expert_preset} runs on the {backend} backend: {e}") from None
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "plan.json", plan.to_dict())
     pool = students(plan)
