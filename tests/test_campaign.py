@@ -13,7 +13,7 @@ from genbot.study.campaign_report import bootstrap, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
 MINI = {
-    "name": "mini", "train": [11, 179], "test": [8], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
+    "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
     "expert_iterations": 2, "expert_envs": 32, "expert_eval_envs": 8, "collect_steps": 40, "collect_envs": 16,
     "distill_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8,
 }
@@ -86,7 +86,11 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert "urma.onnx" not in json.loads((tmp_path / "zoo/student/mini/n01-s0/entry.json").read_text())["files"]
     for name in ("points.csv", "scaling.png", "report.md"):
         assert (tmp_path / "report" / name).stat().st_size > 0
-    assert "Verdict: inconclusive" in (tmp_path / "report/report.md").read_text()
+    report = (tmp_path / "report/report.md").read_text()
+    assert "Verdict: inconclusive" in report
+    clips = summary["clips"]
+    assert [c["label"] for c in clips][:2] == ["best", "worst"] and all((tmp_path / "report" / c["file"]).is_file() for c in clips)
+    assert all(f"]({c['file']})" in report for c in clips)
     r = genbot("zoo", "verify", "--zoo", "zoo", cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.count(" ok") >= 6, r.stdout
 

@@ -214,6 +214,55 @@ def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_a
                              onnx=largest)
 
 
+CLIP_STEPS = 160  # 3.2 s of control, every 4th step kept: a 40-frame GIF of about half a megabyte
+CLIP_COMMAND = (0.5, 0.0, 0.0)  # vx, vy, yaw rate
+
+
+def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Entry], out: Path) -> list[dict[str, Any]]:
+    """GIFs of the largest student (seed 0) on its best and worst test robot and on the Go2-like
+    quadruped/8 where it is a test robot, each captioned with its return; kept when present."""
+    from genbot.experts.play import play
+    from genbot.generate.importer import import_robot
+    from genbot.policy.student import URMAPolicy
+
+    if not summary["points"]:
+        return []
+    largest = summary["points"][-1]["count"]
+    name = f"n{largest:02d}-s0"
+    if name not in entries:
+        return []
+    test = entries[name].data["evaluation"]["test"]
+    ranked = sorted(test, key=lambda r: test[r]["mean_return"])
+    picks = [("best", ranked[-1]), ("worst", ranked[0])]
+    reference = f"{plan.robot_class}/0008"
+    if reference in test and reference not in (ranked[0], ranked[-1]):
+        picks.append(("the Go2-like reference", reference))
+    policy = None
+    made = []
+    for label, robot in picks:
+        path = out / "clips" / f"{name}_{robot.replace('/', '_')}.gif"
+        if not path.is_file():
+            policy = policy or URMAPolicy(entries[name].weights)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            play(_Commanded(policy, CLIP_COMMAND), import_robot(robot), path, steps=CLIP_STEPS, curriculum=0.0, width=320, height=240,
+                 every=4)
+        made.append({"label": label, "robot": robot, "student": entries[name].id, "mean_return": test[robot]["mean_return"],
+                     "file": f"clips/{path.name}"})
+    return made
+
+
+class _Commanded:
+    """A policy run under one fixed velocity command (a clip should show walking, not the MDP's
+    random commands)."""
+
+    def __init__(self, policy, command) -> None:
+        self.policy, self.command, self.name = policy, command, policy.name
+
+    def act(self, env):
+        env.commands[:] = env.commands.new_tensor(self.command)
+        return self.policy.act(env)
+
+
 def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
                  max_experts: int | None = None, experts_only: bool = False, executor: str = "local", workers: int = 1,
                  log: Callable[[str], None] = print, student_root: Path | None = None,
@@ -253,4 +302,5 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     if missing:
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
-    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo))
+    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo),
+                         lambda summary: clips(plan, summary, entries, out))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -212,6 +212,11 @@ def markdown(summary: dict[str, Any]) -> str:
                   f"One robot's demonstrations ({plan['collect_steps']} x {plan['collect_envs']} samples) shared by n robots.", "",
                   "| robots | mean test return |", "|---|---|"]
         lines += [f"| {n} | {v:.2f} |" for n, v in sorted(summary["data_curve"].items())]
+    if summary.get("clips"):
+        lines += ["", "## The largest student on its best and worst test robots (commanded 0.5 m/s forward, no randomisation)"]
+        for c in summary["clips"]:
+            lines += ["", f"![{c['robot']}]({c['file']})", "",
+                      f"{c['label']}: **{c['robot']}**, {c['mean_return']:.2f} of 60 under the protocol (`{c['student']}`)"]
     lines += ["", "## Students", "", "| student | curve | robots | data | test mean | own robots | own experts | ratio |",
               "|---|---|---|---|---|---|---|---|"]
     lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
@@ -230,8 +235,11 @@ def markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(plan, out: Path, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
+def write_outputs(plan, out: Path, experts, passed, beyond, students, entries, base,
+                  clips: Callable[[dict[str, Any]], list[dict[str, Any]]] | None = None) -> dict[str, Any]:
+    """`clips(summary)` renders the report's GIFs (the runner passes it; it needs the students)."""
     summary = summarize(plan, experts, passed, beyond, students, entries, base)
+    summary["clips"] = clips(summary) if clips else []
     buffer = io.StringIO()
     fields = ["curve", "count", "seed", "student", "data_fraction", "test_mean", "test_std", "own_mean", "own_experts_mean", "own_ratio"]
     writer = csv.DictWriter(buffer, fieldnames=fields, extrasaction="ignore")
