@@ -9,7 +9,7 @@ A policy's inputs (paper Sec. 3.2, App. A):
 Its output, per joint, is a raw action clipped to +-10; the joint target is
 q_nominal + action_scale * action, then the software joint-limit layer (App. E.2) projects the
 targets of restricted joints into their range and raises their gains to 60 / 1 while they are
-outside it. The scales are the released code's (official_code_facts 2.3, 3.4).
+outside it. The scales are the released code's (released-code note 2.3, 3.4).
 """
 
 from __future__ import annotations

@@ -116,7 +116,7 @@ class LocomotionEnv(VecEnv):
         roll = self._u(n) * math.pi * r.start_orientation[1] * c
         pitch = self._u(n) * math.pi * r.start_orientation[1] * c
         yaw = self._u(n) * math.pi * c
-        # Table 1's starting joint position *factor* scales the nominal angle (facts 3.8), so joints
+        # Table 1's starting joint position *factor* scales the nominal angle (released-code note 3.8), so joints
         # whose nominal angle is 0 start at 0. Measured on quadruped/8: drawing instead within
         # +-0.5 x half the range (+-1.3 rad at the thigh) put a quarter of a trained expert's
         # falls in the first 30 steps of an episode.
@@ -149,7 +149,7 @@ class LocomotionEnv(VecEnv):
 
     def stagger_episodes(self) -> None:
         """Start each env's time-out clock at a random step in [0, episode_length), as rsl-rl's
-        `learn(init_at_random_ep_len=True)` does in the released training (facts file 3.10), so the
+        `learn(init_at_random_ep_len=True)` does in the released training (released-code note 3.10), so the
         envs do not all time out, and climb the curriculum, in the same iteration. The first
         episode is then shorter; its tracking error is averaged over the steps it ran."""
         high = self.max_episode_length

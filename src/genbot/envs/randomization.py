@@ -7,7 +7,7 @@ the released code, whose evaluation envs began at c = 0 values).
 
 Friction and restitution are the robot's material, as in the paper's simulator (Isaac Lab), whose
 ground has friction 1 and restitution 0 and whose contacts take the *average* of the two materials
-(facts file 3.1). MuJoCo combines geoms by maximum, so we write the averaged contact value into the
+(released-code note 3.1). MuJoCo combines geoms by maximum, so we write the averaged contact value into the
 geoms and into the floor's explicit contact pairs (scene.py), which take it as is:
 friction (1 + f)/2 in [0.525, 1.5] at c = 1 (drawing f itself would put the robot on near-ice,
 0.05, that the paper never simulated), restitution e/2. MuJoCo has one sliding friction

@@ -196,7 +196,7 @@ _PAPER = {
     "stand_still": 0.0,
 }
 _HUMANOID = {"T1_xy_tracking": 3.0, "T2_yaw_tracking": 1.5, "T6_joint_nominal": 43.2, "T17_feet_force": 6e-3}
-# The released configs (facts file 3.6): stand-still on, T17/T18 off, and per-class changes.
+# The released configs (released-code note 3.6): stand-still on, T17/T18 off, and per-class changes.
 _RELEASED = {"stand_still": 5.0, "T17_feet_force": 0.0, "T18_self_collision": 0.0}
 _RELEASED_LEGGED = {"T6_joint_nominal": 0.0, "T10_joint_torque": 2.4e-3}
 

@@ -1,23 +1,12 @@
-"""PPO presets for per-robot experts: `paper` (Table 3 exactly) and `cpu` (a 2-core machine).
+"""PPO presets for per-robot experts: `paper` (Table 3 exactly), `cpu` (a 2-core machine) and `gpu`.
 
 `cpu` keeps every PPO hyper-parameter of Table 3 and changes only what a 2-core machine forces:
-512 envs instead of 4096 (the batch is 12,288 instead of 98,304; 4 mini-batches of 3,072), a few
-thousand iterations instead of 17,500, empirical observation normalisation, a curriculum step of
-0.07 instead of 0.01, and bfloat16 autocast in the PPO update where the CPU computes bf16 natively
-(AMX): the update drops from 0.98 to 0.45 s in bf16, 1.28-1.40x end to end (benchmarks/expert_cpu.py, four runs).
-The step keeps the paper's curriculum pace relative to the run: each env ends at most
-iterations x 24 / 1000 episodes, 420 in the paper's 17,500 iterations and 60 in the preset's 2,500,
-so 0.01 x 420 / 60 = 0.07 lets an env climb the same 4.2 units of c (cpu_ppo_calibration.md: at
-+0.01 the curriculum stays near 0.2 after an hour on 2 cores). One step serves every class; the
-humanoids' 4,000 iterations alone would give 0.11.
-`cpu` also holds the symmetry penalty T15 at its full weight from the first iteration instead of
-scaling it with c (the paper scales every penalty). A run settles on its gait while c is about
-0.1, when T15 weighs a tenth: in 4 of 7 60-minute runs of the preset without this the front feet
-moved together (a front-pair bound, or between the gaits: 27.1-30.0 of 60) instead of trotting
-(32.2-34.0). At full weight the share of steps with a pair airborne at iterations 200-299 fell
-from 0.195-0.319 (six runs) to 0.120-0.210 (five), and seed 2, which bounded on this 2-core CPU,
-trotted (docs/experiments/2026-12-17-benchmark-diary.md).
-The rollout runs the networks in the update's precision, so PPO's ratios start at exactly 1.
+512 envs instead of 4096 (4 mini-batches of 3,072), a few thousand iterations instead of 17,500,
+empirical observation normalisation, and a curriculum step that keeps the paper's pace relative
+to the run (`paced_curriculum_step`: each env ends at most iterations x 24 / 1000 episodes, so
+0.01 x 17,500 / 2,500 = 0.07 lets it climb the same 4.2 units of c). It also holds T15 at full
+weight (docs/decisions/t15-full-weight.md) and runs the PPO update, and the rollout's network
+passes with it, in bf16 where the CPU computes bf16 natively (docs/decisions/bf16-rollout.md).
 Env states, advantages, parameters and optimiser state stay float32 either way.
 """
 

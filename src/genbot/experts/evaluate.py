@@ -1,4 +1,4 @@
-"""The paper's evaluation protocol (facts file 5.8, without its quirks).
+"""The paper's evaluation protocol (released-code note 5.8, without its quirks).
 
 Curriculum coefficient 1 for every env (full randomisation, noise, pushes, full penalties) with
 parameters randomised from the first step; N parallel envs; each env's undiscounted return is

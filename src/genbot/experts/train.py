@@ -48,7 +48,7 @@ def make_runner(env: LocomotionEnv, cfg: ExpertConfig, device: str, verbose: boo
 
 @torch.no_grad()
 def orthogonal_init(mlp: torch.nn.Module, output_gain: float) -> None:
-    """The released PPO's initialisation (facts 4), which rsl-rl-lib 5.5.1 does not apply: every
+    """The released PPO's initialisation (released-code note 4), which rsl-rl-lib 5.5.1 does not apply: every
     linear layer after the first orthogonal with gain sqrt(2), the output layer with `output_gain`,
     biases zero. PyTorch's default gives the hidden layers weights about 2.5x smaller (std 0.026
     and 0.036 against 0.063 and 0.088 for [512, 256, 128]); the 0.01 output gain starts the action

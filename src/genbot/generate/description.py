@@ -5,7 +5,7 @@ joints in policy order with limits, gains and nominal pose, the trunk and feet. 
 computes the physical quantities (spawn height, bounding box, mass, foot size, joint frames)
 from a compiled MjModel, and `joint_descriptors` / `general_constants` turn them into the
 paper's d_j (18 per joint) and the constant part of o_g (11 of its 20), with the released
-code's normalisations (facts file 2.2, 2.4) and without its bugs (per-joint gains, not joint 0's).
+code's normalisations (released-code note 2.2, 2.4) and without its bugs (per-joint gains, not joint 0's).
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class RobotDescription:
 
 
 def scale_limits(lower: float, upper: float, nominal: float, factor: float) -> tuple[float, float]:
-    """Scale a joint range about the nominal angle, the fixed point (App. B.2, facts 1.7)."""
+    """Scale a joint range about the nominal angle, the fixed point (App. B.2, released-code note 1.7)."""
     return factor * lower + (1 - factor) * nominal, factor * upper + (1 - factor) * nominal
 
 

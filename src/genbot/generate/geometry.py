@@ -2,7 +2,7 @@
 
 Spawn height, the robot bounding box D and the foot size all come from here, for generated and
 imported robots alike. Boxes are exact for primitives (the released code approximated cylinders
-by capsule boxes and spheres by cube corners, facts 7.2.4); meshes use MuJoCo's own geom AABB.
+by capsule boxes and spheres by cube corners, released-code note 7.2.4); meshes use MuJoCo's own geom AABB.
 """
 
 from __future__ import annotations

@@ -21,12 +21,7 @@ if TYPE_CHECKING:
 
 TIMESTEP = 0.005
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
-# Pyramidal cones with impratio 10: on 2 cores the physics of a 512-env quadruped/8 rollout takes
-# 0.55 s per PPO iteration instead of 0.80 s with elliptic cones (1.14-1.34x training steps/s end to
-# end, benchmarks/expert_cpu.py), and a PD-held hexapod/8 slides its feet 1.6 cm in 5 s (elliptic:
-# 0.5; pyramidal at impratio 1: 6.3). With elliptic cones, impratio 100 made Newton's 10 iterations
-# stop converging and float32 MuJoCo Warp depart from C. Newton with 10 iterations / 20 line-search
-# steps (cpu_sim_bench.md sec. 4).
+# Pyramidal cones, impratio 10, Newton 10/20: the measured reasons are in docs/decisions/pyramidal-cones.md.
 SIM_OPTIONS = {
     "timestep": TIMESTEP,
     "integrator": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,

@@ -2,7 +2,7 @@
 
 One function per class places links and joints; every size, mass and limit comes from
 `tables.py` after the variant's geometry scaling. The layouts follow the released generator
-(facts file sections 1.3-1.5) so that robots and their indices mean what they mean in the paper.
+(released-code note 1.3-1.5) so that robots and their indices mean what they mean in the paper.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def build_humanoid(p: Mapping[str, float], knees: int, table: ClassTable) -> Tre
     )
     for side in table.legs:
         sy = 1.0 if side == "left" else -1.0
-        # A torso wider than the H1 shoulder mount pushes the shoulders out and up (facts 1.4).
+        # A torso wider than the H1 shoulder mount pushes the shoulders out and up (released-code note 1.4).
         if p["torso_width"] / 2 > p["shoulder_lateral"]:
             shoulder = (0.0055, sy * (p["torso_width"] / 2 + 0.02535), p["shoulder_height"] + 0.05)
         else:
@@ -175,7 +175,7 @@ def build_humanoid(p: Mapping[str, float], knees: int, table: ClassTable) -> Tre
                   axis=Y, props=j["hip_pitch"]),
             Link(f"{side}_thigh_link", m["thigh"], [Shape("cylinder", (p["thigh_length"], p["thigh_radius"]), (0.0, 0.0, -p["thigh_length"]))]),
         )
-        # Humanoid calves split one calf length over the knees; every knee adds `spacing` (facts 1.4).
+        # Humanoid calves split one calf length over the knees; every knee adds `spacing` (released-code note 1.4).
         segment = p["calf_length"] / knees if knees else 0.0
         last = _knee_chain(
             tree, f"{side}_thigh_link", side, knees, table,

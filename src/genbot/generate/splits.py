@@ -4,7 +4,7 @@ The test sets are the paper's, built in, so `humanoid/12` or `quadruped/8` is a 
 as in the paper. The training pool of a class is the complement of its test set (278 humanoids,
 265 quadrupeds, 265 hexapods). Fraction subsets come from one seeded permutation of each pool,
 so every subset is nested in the next larger one; the all-class subset at a fraction is the
-union of the per-class subsets at that fraction (as in the released jobs, facts 5.7).
+union of the per-class subsets at that fraction (as in the released jobs, released-code note 5.7).
 """
 
 from __future__ import annotations

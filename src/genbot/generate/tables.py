@@ -2,7 +2,7 @@
 
 Everything a builder needs to know about a class lives here: base link sizes and masses
 (Table 4), motor and joint properties (Table 5), variation lists in the authors' enumeration
-order (Table 6, facts file section 1.2), nominal poses (Table 7, facts 1.6) and the PD gains and
+order (Table 6, released-code note 1.2), nominal poses (Table 7, released-code note 1.6) and the PD gains and
 action scales of App. A.1. Builders in `morphology.py` only place links; they never hold numbers
 that a researcher might want to vary.
 
@@ -46,7 +46,7 @@ class GeometryVariant:
 
 @dataclass(frozen=True)
 class JointLimitVariant:
-    """Software knee-limit restriction of the first knee of `legs` by `factor` (facts 1.7)."""
+    """Software knee-limit restriction of the first knee of `legs` by `factor` (released-code note 1.7)."""
 
     legs: tuple[str, ...]
     factor: float
@@ -86,7 +86,7 @@ class ClassTable:
     """Left/right foot index pairs (symmetry and feet-distance rewards)."""
 
     def geometry_variants_for(self, knees: int) -> tuple[GeometryVariant, ...]:
-        """0-knee robots have no calf, so the calf-length variants are skipped (facts 1.2)."""
+        """0-knee robots have no calf, so the calf-length variants are skipped (released-code note 1.2)."""
         if knees == 0:
             return tuple(g for g in self.geometry_variants if g.kind != "lengthen_calf")
         return self.geometry_variants
@@ -105,7 +105,7 @@ def _length_variants(kind: str, params: tuple[str, ...]) -> tuple[GeometryVarian
 
 
 def _geometry_variants(foot: tuple[str, ...], torso: tuple[str, ...] = ()) -> tuple[GeometryVariant, ...]:
-    """Index order of the released generator (facts 1.2): all, thigh, calf, [torso], foot."""
+    """Index order of the released generator (released-code note 1.2): all, thigh, calf, [torso], foot."""
     variants = (
         GeometryVariant("scale_all", 1.0),
         GeometryVariant("scale_all", 1.2),
@@ -202,7 +202,7 @@ HEXAPOD = ClassTable(
         }
     ),
     geometry_variants=_geometry_variants(foot=("foot_radius",)),
-    # The middle legs 2 and 5 are never restricted (facts 1.2).
+    # The middle legs 2 and 5 are never restricted (released-code note 1.2).
     joint_limit_variants=_joint_limit_variants((("leg_1",), ("leg_3",), ("leg_4",), ("leg_6",))),
     nominal=((r"knee_\d", 0.0), (r"hip", 0.0), (r"thigh", 0.79), (r"knee|calf", 0.79)),
     nominal_no_knee=((r"hip", 0.0), (r"thigh", 0.79)),

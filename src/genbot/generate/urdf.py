@@ -2,7 +2,7 @@
 
 Collision and visual elements carry the same primitives; inertias are those of the MJCF (the
 main shape's solid inertia with the link's table mass). Joint limits are the hard limits: the
-knee-limit variation is a software layer (facts 1.7), recorded in `robot.json`.
+knee-limit variation is a software layer (released-code note 1.7), recorded in `robot.json`.
 """
 
 from __future__ import annotations

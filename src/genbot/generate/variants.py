@@ -1,6 +1,6 @@
 """The GenBot-1K enumeration: robot index <-> (knees, joint-limit variant, geometry variant).
 
-Reproduces the authors' nested loops exactly (facts file section 1.2): knee count outermost,
+Reproduces the authors' nested loops exactly (released-code note 1.2): knee count outermost,
 then joint-limit variant, then geometry variant, so index `quadruped/8` is the Go2-like robot
 and the paper's Table 8 test indices select the same robots as in the paper.
 """
@@ -36,7 +36,7 @@ class Variant:
 
 
 REFERENCE_INDEX: dict[str, int] = {"quadruped": 8, "hexapod": 8, "humanoid": 12}
-"""The Go2-/H1-like "GT" robots: 1 knee, no limit, scale 1.0 (facts 1.2). All are test robots."""
+"""The Go2-/H1-like "GT" robots: 1 knee, no limit, scale 1.0 (released-code note 1.2). All are test robots."""
 
 
 @cache
