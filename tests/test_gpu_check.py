@@ -22,5 +22,5 @@ def test_gpu_check_tiny_runs_every_stage(tmp_path):
     assert all(row["samples_per_second"] > 0 for row in stages["distill"])
     assert stages["env"][0]["env_over_raw"] > 0 and stages["env"][0]["envs"] == 4
     assert stages["expert"]["iterations"] >= 1 and stages["expert"]["env_steps"] > 0
-    assert "linesearch" not in r.stdout + r.stderr
+    assert "iterations limit reached" not in r.stdout + r.stderr  # mujoco-warp's line-search overflow print is off
     assert (tmp_path / "gpu_check_tiny.txt").read_text().startswith("GPU check on")
