@@ -11,6 +11,7 @@ import sys
 # busy process a PPO iteration took 3.8x its idle time with libgomp's default, 1.7x with PASSIVE
 # (benchmarks/contention.py). Set before torch loads its OpenMP runtime; a user's own value wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (play, gallery, a study's clips) on headless machines
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable

@@ -244,8 +244,11 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
         if not path.is_file():
             policy = policy or URMAPolicy(entries[name].weights)
             path.parent.mkdir(parents=True, exist_ok=True)
-            play(_Commanded(policy, CLIP_COMMAND), import_robot(robot), path, steps=CLIP_STEPS, curriculum=0.0, width=320, height=240,
-                 every=4)
+            try:
+                play(_Commanded(policy, CLIP_COMMAND), import_robot(robot), path, steps=CLIP_STEPS, curriculum=0.0, width=320,
+                     height=240, every=4)
+            except Exception as e:  # no offscreen GL here: the report is written without its clips, and says why
+                return [{"error": f"clips not rendered ({type(e).__name__}: {str(e).splitlines()[0][:160]})"}]
         made.append({"label": label, "robot": robot, "student": entries[name].id, "mean_return": test[robot]["mean_return"],
                      "file": f"clips/{path.name}"})
     return made

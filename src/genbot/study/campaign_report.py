@@ -212,7 +212,9 @@ def markdown(summary: dict[str, Any]) -> str:
                   f"One robot's demonstrations ({plan['collect_steps']} x {plan['collect_envs']} samples) shared by n robots.", "",
                   "| robots | mean test return |", "|---|---|"]
         lines += [f"| {n} | {v:.2f} |" for n, v in sorted(summary["data_curve"].items())]
-    if summary.get("clips"):
+    if summary.get("clips") and "error" in summary["clips"][0]:
+        lines += ["", f"Clips: {summary['clips'][0]['error']}."]
+    elif summary.get("clips"):
         lines += ["", "## The largest student on its best and worst test robots (commanded 0.5 m/s forward, no randomisation)"]
         for c in summary["clips"]:
             lines += ["", f"![{c['robot']}]({c['file']})", "",
