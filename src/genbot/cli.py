@@ -267,9 +267,9 @@ def _apply_sets(trees: dict, assignments: list[str] | None) -> dict:
 def _policy_env(policy, assignments: list[str] | None):
     """The env config a command runs a policy in: the policy's own run config (experts record it),
     else the paper's MDP, with `--set env.FIELD=JSON` on top."""
-    from genbot.envs import EnvConfig
+    from genbot.experts.run_config import policy_env_config
 
-    return _apply_sets({"env": getattr(policy, "env_config", None) or EnvConfig()}, assignments)["env"]
+    return _apply_sets({"env": policy_env_config(policy)}, assignments)["env"]
 
 
 def _urma(spec: str):

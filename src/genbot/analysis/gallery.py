@@ -14,6 +14,7 @@ import io
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable
 
@@ -117,19 +118,12 @@ def gallery(robot_ids: list[str], out: Path, jobs: int | None = None, on_done: C
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(robot_ids)))
     work = [(rid, str(thumbs)) for rid in robot_ids]
     rows: list[dict[str, Any]] = []
-    if jobs == 1:
-        results = map(_render_into, work)
-        for row in results:
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp_context=spawn, initializer=die_with_parent) if jobs > 1 else nullcontext() as pool:
+        for row in pool.map(_render_into, work, chunksize=4) if pool else map(_render_into, work):
             rows.append(row)
             if on_done:
                 on_done(row)
-    else:
-        spawn = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(jobs, mp_context=spawn, initializer=die_with_parent) as pool:
-            for row in pool.map(_render_into, work, chunksize=4):
-                rows.append(row)
-                if on_done:
-                    on_done(row)
     sheets = {}
     for robot_class in sorted({r["class"] for r in rows}):
         members = [r for r in rows if r["class"] == robot_class]

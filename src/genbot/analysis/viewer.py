@@ -24,6 +24,7 @@ import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
+from genbot.experts.run_config import policy_env_config
 from genbot.generate.robot import RobotModel
 
 COMMAND_RANGE = 1.0  # m/s and rad/s: the MDP's command range (App. A)
@@ -38,7 +39,7 @@ class PolicyViewer:
                  curriculum: float = 0.0, env_config: EnvConfig | None = None) -> None:
         import viser
 
-        base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+        base = policy_env_config(policy, env_config)
         self.env = LocomotionEnv(robot, replace(base, num_envs=1, seed=0, fixed_curriculum=curriculum, backend="cpu", device="cpu",
                                                 command_resample_probability=0.0))
         self.policy, self.name, self.joint_names = policy, name, list(robot.description.joint_names)

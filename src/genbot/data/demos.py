@@ -26,6 +26,7 @@ from genbot import spec
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.policy import Policy
+from genbot.experts.run_config import policy_env_config
 from genbot.generate.robot import RobotModel
 
 SCHEMA = "genbot-demonstrations"
@@ -118,7 +119,7 @@ def collect(
             start = 0
     out.parent.mkdir(parents=True, exist_ok=True)
     # The MDP the expert was trained in (its run config, where recorded) at curriculum 1.
-    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    base = policy_env_config(policy, env_config)
     env_cfg = replace(base, num_envs=cfg.num_envs, backend=cfg.backend, device=cfg.device, seed=cfg.seed, fixed_curriculum=1.0)
     if start == 0:
         f = _create(partial, cfg, robot, source, policy.name)

@@ -17,6 +17,7 @@ from genbot.envs import EnvConfig, LocomotionEnv, rewards
 from genbot.envs.config import RandomizationConfig
 from genbot.envs.locomotion import xy_tracking_error
 from genbot.experts.policy import Policy
+from genbot.experts.run_config import policy_env_config
 from genbot.generate.robot import RobotModel
 
 
@@ -66,7 +67,7 @@ def evaluate(
     """Under the protocol, on top of `env_config` (default: the policy's own run config where it
     records one, else the paper's MDP). `randomization` replaces the ranges (diagnostics: which
     randomisation costs what)."""
-    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    base = policy_env_config(policy, env_config)
     if randomization is not None:
         base = replace(base, randomization=randomization)
     cfg = EvalProtocol(num_envs=num_envs, seed=seed).apply(base, backend, device)

@@ -10,6 +10,7 @@ import numpy as np
 
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.experts.policy import Policy
+from genbot.experts.run_config import policy_env_config
 from genbot.generate.robot import RobotModel
 from genbot.io import atomic_write_bytes
 
@@ -20,7 +21,7 @@ def play(policy: Policy, robot: RobotModel, out: Path, steps: int = 500, curricu
     An `.mp4` gets every control step (50 fps); a `.gif` every `every`-th (25 fps), for reports."""
     import imageio.v2 as imageio
 
-    base = env_config or getattr(policy, "env_config", None) or EnvConfig()
+    base = policy_env_config(policy, env_config)
     env = LocomotionEnv(robot, replace(base, num_envs=1, seed=seed, fixed_curriculum=curriculum, backend="cpu", device="cpu"))
     model = env.scene.model
     data = mujoco.MjData(model)

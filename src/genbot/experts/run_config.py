@@ -57,3 +57,9 @@ def run_env_config(path: Path) -> EnvConfig | None:
     if not isinstance(config, dict) or "env" not in config:
         return None
     return env_config_from(config, str(file))
+
+
+def policy_env_config(policy, given: EnvConfig | None = None) -> EnvConfig:
+    """The env config to run `policy` in: `given`, else the policy's own run config (experts record
+    one), else the paper's MDP."""
+    return given or getattr(policy, "env_config", None) or EnvConfig()
