@@ -28,7 +28,8 @@ STEPS, ENVS = 200, 256
 
 
 def write_files(folder: Path, copies: int) -> list[Path]:
-    from genbot.data.demos import CollectConfig, _create
+    from genbot.data.demos import _create
+    from genbot.data.config import CollectConfig
     from genbot.generate.importer import import_robot
 
     rng = np.random.default_rng(0)
@@ -60,7 +61,8 @@ def main() -> None:
     if len(sys.argv) > 2 and sys.argv[1] == "--stream":
         stream_peak_rss(sys.argv[2:])
         return
-    from genbot.distill.train import DistillConfig, distill
+    from genbot.distill.train import distill
+    from genbot.distill.config import DistillConfig
 
     torch.set_num_threads(2)
     with tempfile.TemporaryDirectory() as tmp:

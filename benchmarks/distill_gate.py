@@ -22,14 +22,17 @@ from pathlib import Path
 
 import torch
 
-from genbot.data.demos import CollectConfig, collect
-from genbot.distill.online import DaggerConfig, dagger
-from genbot.distill.train import DistillConfig, distill
+from genbot.data.demos import collect
+from genbot.data.config import CollectConfig
+from genbot.distill.online import dagger
+from genbot.distill.config import DaggerConfig
+from genbot.distill.train import distill
+from genbot.distill.config import DistillConfig
 from genbot.experts.evaluate import evaluate
 from genbot.generate.importer import import_robot
 from genbot.host import machine_line
 from genbot.policy.student import URMAPolicy
-from genbot.policy.urma import URMA_PRESETS
+from genbot.policy.config import URMA_PRESETS
 from genbot.zoo import load_policy
 
 

@@ -55,7 +55,8 @@ def timed(fn: Callable[[], None], device: str, seconds: float, warmup: int = 3) 
 
 def stage_distill(device: str, batch: int, seconds: float) -> list[dict[str, Any]]:
     from genbot import spec
-    from genbot.policy.urma import URMA, URMA_PRESETS
+    from genbot.policy.urma import URMA
+    from genbot.policy.config import URMA_PRESETS
 
     rows = []
     for mixed in (False, True):

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 
 from genbot.generate.importer import import_robot
-from genbot.policy import URMA
+from genbot.policy.urma import URMA
 from genbot.policy.export import OnnxPolicyRunner, export_onnx
 
 REPEATS = 2000

@@ -2,8 +2,10 @@
 `genbot: error:` line, exit code 2, no traceback, no new files, and no code run from a checkpoint.
 
 In-process (`genbot.cli.main`, as the `genbot` script calls it) so that 60 cases cost one import;
-tests/test_cli.py runs a share of them as subprocesses."""
+tests/test_cli.py runs a few of them as subprocesses. Bad plans, whose checks all run before any
+stage, are here too."""
 
+import json
 import os
 
 import pytest
@@ -90,6 +92,27 @@ CASES = [
     (("study", "cpu-quadruped", "--work", "afile"), "--work afile"),
     (("zoo", "verify", "--zoo", "afile"), "afile"),
     (("evaluate", "zoo:../../etc", "quadruped/8"), "no such entry"),
+    (("evaluate", "zoo:expert/quadruped/9999", "quadruped/8"), "no such entry"),
+    (("zoo", "show", "student/nothing", "--zoo", "adir"), "no such entry"),
+    (("evaluate", "afile", "quadruped/8"), "policy afile"),
+    (("evaluate", "afile", "quadruped/8", "--json", "adir"), "--json adir: is a folder"),
+    (("export", "afile", "--onnx", "nodir/x.onnx"), "folder nodir does not exist"),
+    (("play", "afile", "quadruped/8", "--video", "missing/dir/x.mp4"), "does not exist"),
+    (("stats", "adir", "--png", "afile/x.png"), "afile is not a folder"),
+    (("stats", "missing"), "not found"),
+    (("validate-data", "missing.h5"), "not found"),
+    (("transfer", "missing.pt", "--robot", "quadruped/8"), "policy missing.pt"),
+    (("distill", "--data", "afile"), "--data afile"),
+    (("train-expert", "quadruped/8", "--preset", "huge"), "--preset huge"),
+    (("train-expert", "quadruped/8", "--preset", "gpu"), "no CUDA device"),
+    (("train-expert", "quadruped/8", "--iterations", "-3"), "--iterations: -3"),
+    (("describe", "quadruped/999"), "quadruped indices"),
+    (("describe", "nowhere/robot.urdf"), "no such file"),
+    (("describe", "bad.urdf"), "well-formed"),
+    (("generate", "afile"), "not a folder"),
+    (("generate", "newdir", "--classes", "dogs"), "--classes"),
+    (("split", "all:bogus"), "robot selection"),
+    (("study", "nosuchplan"), "plan nosuchplan"),
 ]
 
 
@@ -113,3 +136,29 @@ def test_bad_input(tmp_path, monkeypatch, capsys, args, needle):
     assert not pwned.exists(), f"{PWNED}: a checkpoint ran code"
     assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
     assert os.getcwd() == str(tmp_path)
+
+
+STUDY_PLANS = [
+    ('{"fractions": [-0.5]}', "fractions"), ('{"fractions": [0]}', "fractions"), ('{"fractions": [2.0]}', "fractions"),
+    ('{"fractions": 0.5}', "expected a list"), ('{"curves": ["C99"]}', "curves"), ('{"seed": "x"}', "seed"),
+    ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "huge"}', "expert_preset"),
+    ('{"expert_preset": "gpu"}', "no CUDA device"),
+    ('{"collect_envs": 0}', "collect_envs"), ('[1, 2]', "JSON object"), ('{"bogus": 1}', "unknown field"),
+]
+MINI_COUNT_PLAN = {
+    "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
+}
+COUNT_PLANS = [
+    ({"train": [8]}, "train split"), ({"test": [11]}, "test split"), ({"counts": [0]}, "counts"), ({"counts": [99]}, "counts"),
+    ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct"),
+]
+
+
+@pytest.mark.parametrize("plan,needle", STUDY_PLANS + [(json.dumps({**MINI_COUNT_PLAN, **o}), n) for o, n in COUNT_PLANS])
+def test_a_bad_plan_fails_before_any_stage(tmp_path, monkeypatch, capsys, plan, needle):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "plan.json").write_text(plan)
+    code = main(["study", "plan.json", "--out", "study", "--zoo", "zoo", "--work", "work"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]

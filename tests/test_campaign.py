@@ -15,7 +15,7 @@ from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 MINI = {
     "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
     "expert_iterations": 2, "expert_envs": 32, "expert_eval_envs": 8, "collect_steps": 40, "collect_envs": 16,
-    "distill_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8,
+    "distill_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8, "eval_steps": 100,
 }
 
 
@@ -49,19 +49,6 @@ def test_the_fit_sees_a_rising_curve_and_a_flat_one():
     flat = {n: np.array([robots * 5 + rng.normal(0, 0.2, 24) for _ in range(3)]) for n in (1, 3, 6, 12)}
     assert verdict(bootstrap(flat, 0), [1, 3, 6, 12], 12).startswith("flat")
     assert verdict(bootstrap({1: rising[1], 3: rising[3]}, 0), [1, 3], 3).startswith("inconclusive")
-
-
-@pytest.mark.parametrize(
-    "override,needle",
-    [({"train": [8]}, "train split"), ({"test": [11]}, "test split"), ({"counts": [0]}, "counts"), ({"counts": [99]}, "counts"),
-     ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct")],
-)
-def test_a_bad_count_plan_is_one_line(tmp_path, override, needle):
-    (tmp_path / "plan.json").write_text(json.dumps({**MINI, **override}))
-    r = genbot("study", "plan.json", "--zoo", "zoo", cwd=tmp_path)
-    lines = r.stderr.strip().splitlines()
-    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]
 
 
 @pytest.mark.slow

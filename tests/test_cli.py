@@ -33,57 +33,21 @@ def test_generate_stats_describe_split(tmp_path):
     "args,needle",
     [
         (("describe", "quadruped/999"), "quadruped indices"),
-        (("describe", "nowhere/robot.urdf"), "no such file"),
-        (("describe", "bad.urdf"), "well-formed"),
-        (("generate", "afile"), "not a folder"),
-        (("generate", "newdir", "--classes", "dogs"), "--classes"),
-        (("stats", "missing"), "not found"),
-        (("split", "all:bogus"), "robot selection"),
-        (("study", "nosuchplan"), "plan nosuchplan"),
-        (("evaluate", "missing.pt", "quadruped/8"), "policy missing.pt"),
-        (("validate-data", "missing.h5"), "not found"),
-        (("transfer", "missing.pt", "--robot", "quadruped/8"), "policy missing.pt"),
-        (("distill", "--data", "afile"), "--data afile"),
-        (("train-expert", "quadruped/8", "--preset", "huge"), "--preset huge"),
         (("train-expert", "quadruped/8", "--preset", "gpu"), "no CUDA device"),
-        (("train-expert", "quadruped/8", "--iterations", "-3"), "--iterations: -3"),
-        (("evaluate", "afile", "quadruped/8", "--json", "adir"), "--json adir: is a folder"),
-        (("export", "afile", "--onnx", "nodir/x.onnx"), "folder nodir does not exist"),
-        (("play", "afile", "quadruped/8", "--video", "missing/dir/x.mp4"), "does not exist"),
-        (("stats", "adir", "--png", "afile/x.png"), "afile is not a folder"),
-        (("evaluate", "zoo:expert/quadruped/9999", "quadruped/8"), "no such entry"),
-        (("zoo", "show", "student/nothing", "--zoo", "adir"), "no such entry"),
-        (("evaluate", "afile", "quadruped/8"), "policy afile"),
+        (("evaluate", "missing.pt", "quadruped/8"), "policy missing.pt"),
+        (("study", "plan.json", "--out", "study"), "genbot: error: plan"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
-    (tmp_path / "bad.urdf").write_text("<robot name='x'><link")
-    (tmp_path / "afile").write_text("x")
-    (tmp_path / "adir").mkdir()
+    """Through the installed entry point, as a user's shell sees it; tests/test_bad_input.py runs the
+    whole table in-process."""
+    (tmp_path / "plan.json").write_text('{"fractions": [-0.5]}')
     before = sorted(p.name for p in tmp_path.rglob("*"))
     r = genbot(*args, cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("genbot: error:")
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
-
-
-@pytest.mark.parametrize(
-    "plan,needle",
-    [
-        ('{"fractions": [-0.5]}', "fractions"), ('{"fractions": [0]}', "fractions"), ('{"fractions": [2.0]}', "fractions"),
-        ('{"fractions": 0.5}', "expected a list"), ('{"curves": ["C99"]}', "curves"), ('{"seed": "x"}', "seed"),
-        ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "huge"}', "expert_preset"),
-        ('{"expert_preset": "gpu"}', "no CUDA device"),
-        ('{"collect_envs": 0}', "collect_envs"), ('[1, 2]', "JSON object"), ('{"bogus": 1}', "unknown field"),
-    ],
-)
-def test_a_bad_plan_fails_before_any_stage(tmp_path, plan, needle):
-    (tmp_path / "plan.json").write_text(plan)
-    r = genbot("study", "plan.json", "--out", "study", cwd=tmp_path)
-    lines = r.stderr.strip().splitlines()
-    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("genbot: error: plan") and needle in lines[0], lines
-    assert not (tmp_path / "study").exists()
 
 
 @pytest.mark.slow

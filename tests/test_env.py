@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv
-from genbot.envs import rewards
+from genbot.envs import curriculum, rewards
+from genbot.envs.state import read_state
 from genbot.errors import GenbotError
 from genbot.generate.importer import import_robot
 
@@ -110,7 +111,7 @@ def test_software_knee_limit_layer(robots):
     # Push the measured knee angle outside: the next step uses the high gains Kp 60 / Kd 1.
     env.sim.qpos[:, env.scene.qpos_adr[k]] = hi + 0.3
     env.sim.forward()
-    env._state = env._read_state()
+    env._state = read_state(env)
     env.step(torch.zeros(2, env.num_actions))
     gain, bias = env.sim.param("actuator_gainprm"), env.sim.param("actuator_biasprm")
     assert gain[0, k, 0].item() == pytest.approx(60.0) and bias[0, k, 2].item() == pytest.approx(-1.0)
@@ -124,7 +125,7 @@ def test_curriculum_is_per_env(robots):
     env.episode_steps[:] = 1000
     env.tracking_error_sum[:] = torch.tensor([0.1, 0.9, 0.1]) * 1000
     truncated = torch.tensor([True, True, False])
-    env._update_curriculum(torch.arange(3), truncated)
+    curriculum.update(env, torch.arange(3), truncated)
     assert env.curriculum.tolist() == pytest.approx([0.51, 0.49, 0.49])
 
 
@@ -145,7 +146,7 @@ def test_staggered_episodes_time_out_apart_and_judge_the_steps_they_ran(robots):
     env.episode_length_buf[:] = 50
     env.episode_steps[:] = 10  # a staggered first episode: 10 steps ran, error 0.3 m/s on each
     env.tracking_error_sum[:] = 0.3 * 10
-    env._update_curriculum(torch.arange(2), torch.tensor([True, True]))
+    curriculum.update(env, torch.arange(2), torch.tensor([True, True]))
     assert env.curriculum.tolist() == pytest.approx([0.51, 0.51])
 
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from genbot.data.demos import CollectConfig, collect, read, validate
+from genbot.data.demos import collect, read, validate
+from genbot.data.config import CollectConfig
 from genbot.errors import GenbotError
 from genbot.experts.config import expert_config
 from genbot.experts.evaluate import evaluate
@@ -262,8 +263,9 @@ def test_an_interrupt_saves_the_last_finished_iteration_only(robot, tmp_path):
 
 
 def test_validate_finds_a_non_finite_value_anywhere_and_distill_stops_on_it(tmp_path, robot, run, monkeypatch):
-    from genbot.distill.train import DistillConfig, distill
-    from genbot.policy.urma import URMA_PRESETS
+    from genbot.distill.train import distill
+    from genbot.distill.config import DistillConfig
+    from genbot.policy.config import URMA_PRESETS
 
     path = collect(ExpertPolicy(run), robot, tmp_path / "ok.h5", CollectConfig(steps=150, num_envs=4), "quadruped/8")
     for name, index, where in (("actions", (50, 1, 0), "actions at step 50, env 1"), ("joint_obs", (120, 3, 2, 1), "joint_obs at step 120, env 3")):

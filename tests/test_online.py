@@ -4,14 +4,16 @@ import json
 
 import torch
 
-from genbot.distill.online import DaggerConfig, dagger
+from genbot.distill.online import dagger
+from genbot.distill.config import DaggerConfig
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.experts.config import expert_config
 from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
 from genbot.policy.student import URMAPolicy
-from genbot.policy.urma import URMA, URMA_PRESETS
+from genbot.policy.urma import URMA
+from genbot.policy.config import URMA_PRESETS
 
 
 def imitation_error(student, expert, robot) -> float:

@@ -12,7 +12,8 @@ from genbot.deploy.loop import ControlLoop, SimulatedRobot
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.generate.importer import import_robot
 from genbot.policy.export import OnnxPolicyRunner, export_onnx
-from genbot.policy.urma import URMA, URMA_PRESETS
+from genbot.policy.urma import URMA
+from genbot.policy.config import URMA_PRESETS
 
 
 def test_env_deploy_loop_and_onnx_agree_on_one_state(tmp_path):

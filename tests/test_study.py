@@ -13,7 +13,7 @@ from genbot.study.report import bootstrap_fit, fit_power_law
 from conftest import ROBOTS, shared_file
 
 MICRO = replace(PLANS["tiny"], name="micro", expert_iterations=2, expert_envs=16, collect_steps=30, collect_envs=8,
-                distill_epochs=1, eval_envs=4, test_robots={"quadruped": [20], "hexapod": [8], "humanoid": [31]},
+                distill_epochs=1, eval_envs=4, eval_steps=100, test_robots={"quadruped": [20], "hexapod": [8], "humanoid": [31]},
                 ood_scales=(0.6, 0.001))
 
 

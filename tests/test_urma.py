@@ -8,15 +8,18 @@ import numpy as np
 import pytest
 import torch
 
-from genbot.data.demos import CollectConfig, collect
+from genbot.data.demos import collect
+from genbot.data.config import CollectConfig
 from genbot.distill.data import SliceLoader, make_slices, open_robots
-from genbot.distill.train import DistillConfig, distill, evaluate_loss
+from genbot.distill.train import distill, evaluate_loss
+from genbot.distill.config import DistillConfig
 from genbot.errors import GenbotError
 from genbot.experts.config import expert_config
 from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
-from genbot.policy import URMA, URMAConfig, pad_batch, parameter_count
+from genbot.policy.urma import URMA, pad_batch, parameter_count
+from genbot.policy.config import URMAConfig
 
 SMALL = URMAConfig(mask_dim=16, joint_latent_dim=4, general_latent_dim=16, core_dims=(64, 32, 32), action_description_dim=32, decoder_dim=32)
 

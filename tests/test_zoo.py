@@ -15,7 +15,8 @@ from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
 from genbot.io import atomic_torch_save
-from genbot.policy.urma import URMA, URMAConfig
+from genbot.policy.urma import URMA
+from genbot.policy.config import URMAConfig
 from genbot.zoo import add_expert, add_student, entries, get, load_policy, resolve, verify
 
 TINY = dict(num_envs=16, num_steps_per_env=8, hidden_dims=(32, 32), save_interval=2)

@@ -16,9 +16,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
+from genbot.data.config import CollectConfig
+from genbot.distill.config import DaggerConfig, DistillConfig
 from genbot.errors import GenbotError
 from genbot.experts.config import PRECISIONS
+from genbot.experts.protocol import EvalProtocol
 from genbot.generate.tables import CLASSES
+from genbot.policy.config import URMA_PRESETS
 
 
 def _int_type(low: int) -> Callable[[str], int]:
@@ -127,7 +131,7 @@ def cmd_stats(args: argparse.Namespace) -> None:
 
 
 def cmd_describe(args: argparse.Namespace) -> None:
-    from genbot.generate.description import GENERAL_CONSTANT_FIELDS, JOINT_DESCRIPTOR_FIELDS
+    from genbot.spec import GENERAL_CONSTANT_FIELDS, JOINT_DESCRIPTOR_FIELDS
 
     robot = _robot(args.robot, args)
     d = robot.description
@@ -302,7 +306,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 
 
 def cmd_collect(args: argparse.Namespace) -> None:
-    from genbot.data.demos import CollectConfig, bytes_per_sample, collect, validate
+    from genbot.data.config import CollectConfig
+    from genbot.data.demos import bytes_per_sample, collect, validate
 
     policy = _policy(args.expert, args.device)
     source = args.robot or policy.robot
@@ -373,7 +378,8 @@ def cmd_distill(args: argparse.Namespace) -> None:
         raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
     import h5py
 
-    from genbot.distill.train import DistillConfig, distill
+    from genbot.distill.config import DistillConfig
+    from genbot.distill.train import distill
     from genbot.generate.splits import select
 
     if args.robots:
@@ -400,8 +406,9 @@ def cmd_distill(args: argparse.Namespace) -> None:
 
 
 def cmd_distill_online(args: argparse.Namespace) -> None:
-    from genbot.distill.online import DaggerConfig, dagger
-    from genbot.policy.urma import URMA_PRESETS
+    from genbot.distill.config import DaggerConfig
+    from genbot.distill.online import dagger
+    from genbot.policy.config import URMA_PRESETS
 
     policies = [_policy(spec, "cpu") for spec in args.experts]
     names = []
@@ -726,21 +733,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("robots", nargs="+")
     p.add_argument("--json", type=Path, help="write the results here")
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the policy's run config, e.g. env.randomization.push_probability=0 (repeatable)")
-    p.add_argument("--seed", type=COUNT, default=1)
-    _add_sim_args(p, 256)
+    p.add_argument("--seed", type=COUNT, default=EvalProtocol.seed)
+    _add_sim_args(p, EvalProtocol.num_envs)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("collect", help="roll out an expert and write its demonstrations (HDF5)")
     p.add_argument("expert", help="zoo id, expert checkpoint, run folder or actor file")
     p.add_argument("--robot", help="robot (default: the one the expert was trained on)")
-    p.add_argument("--steps", type=POSITIVE, default=600)
+    p.add_argument("--steps", type=POSITIVE, default=CollectConfig.steps)
     p.add_argument("--out", type=Path, help="file (default runs/demos/<robot>.h5)")
     p.add_argument("--float16", action="store_true")
     p.add_argument("--compression", choices=("gzip", "lzf"))
     p.add_argument("--overwrite", action="store_true", help="replace an existing file recorded with other settings")
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the expert's run config (repeatable)")
-    _add_sim_args(p, 4096)
+    _add_sim_args(p, CollectConfig.num_envs)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_collect)
 
@@ -765,13 +772,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", type=Path, required=True, help="folder of demonstration .h5 files")
     p.add_argument("--robots", help="selection of robots to use (default: every file)")
     p.add_argument("--out", type=Path, default=Path("runs/urma"))
-    p.add_argument("--mode", default="per-robot", choices=("per-robot", "mixed"))
-    p.add_argument("--epochs", type=POSITIVE, default=80)
-    p.add_argument("--batch-size", type=POSITIVE, default=64)
-    p.add_argument("--buffer-slices", type=POSITIVE, default=1024)
-    p.add_argument("--repeat", type=POSITIVE, default=3)
-    p.add_argument("--lr", type=POSITIVE_FLOAT, default=3e-4)
-    p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=0.0)
+    p.add_argument("--mode", default=DistillConfig.mode, choices=("per-robot", "mixed"))
+    p.add_argument("--epochs", type=POSITIVE, default=DistillConfig.epochs)
+    p.add_argument("--batch-size", type=POSITIVE, default=DistillConfig.batch_size)
+    p.add_argument("--buffer-slices", type=POSITIVE, default=DistillConfig.buffer_slices)
+    p.add_argument("--repeat", type=POSITIVE, default=DistillConfig.repeat)
+    p.add_argument("--lr", type=POSITIVE_FLOAT, default=DistillConfig.learning_rate)
+    p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=DistillConfig.weight_decay)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--device", default="cpu")
     p.set_defaults(func=cmd_distill)
@@ -779,15 +786,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("distill-online", help="distil experts into one URMA by DAgger (the student drives, experts label)")
     p.add_argument("experts", nargs="+", help="zoo ids or expert run folders, one per training robot")
     p.add_argument("--out", type=Path, default=Path("runs/urma_online"))
-    p.add_argument("--rounds", type=POSITIVE, default=30)
-    p.add_argument("--envs", type=POSITIVE, default=256)
-    p.add_argument("--steps-per-round", type=POSITIVE, default=50)
-    p.add_argument("--beta-rounds", type=COUNT, default=4, help="rounds over which the expert's share of driving falls to 0")
-    p.add_argument("--passes", type=POSITIVE_FLOAT, default=4.0, help="gradient samples per round / new samples")
-    p.add_argument("--lr", type=POSITIVE_FLOAT, default=1e-3)
-    p.add_argument("--eval-every", type=POSITIVE, default=5)
-    p.add_argument("--model", default="paper", choices=("paper", "cpu", "tiny"), help="student size (genbot.policy.urma.URMA_PRESETS)")
-    p.add_argument("--seed", type=COUNT, default=0)
+    p.add_argument("--rounds", type=POSITIVE, default=DaggerConfig.rounds)
+    p.add_argument("--envs", type=POSITIVE, default=DaggerConfig.num_envs)
+    p.add_argument("--steps-per-round", type=POSITIVE, default=DaggerConfig.steps_per_round)
+    p.add_argument("--beta-rounds", type=COUNT, default=DaggerConfig.beta_rounds, help="rounds over which the expert's share of driving falls to 0")
+    p.add_argument("--passes", type=POSITIVE_FLOAT, default=DaggerConfig.passes, help="gradient samples per round / new samples")
+    p.add_argument("--lr", type=POSITIVE_FLOAT, default=DaggerConfig.learning_rate)
+    p.add_argument("--eval-every", type=POSITIVE, default=DaggerConfig.eval_every)
+    p.add_argument("--model", default="paper", choices=tuple(URMA_PRESETS), help="student size (genbot.policy.config.URMA_PRESETS)")
+    p.add_argument("--seed", type=COUNT, default=DaggerConfig.seed)
     p.set_defaults(func=cmd_distill_online)
 
     p = sub.add_parser("export", help="export a URMA checkpoint to ONNX (any joint count)")

@@ -16,7 +16,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from genbot.generate.description import GENERAL_CONSTANT_FIELDS, GENERAL_VARYING_FIELDS, JOINT_DESCRIPTOR_FIELDS
+JOINT_DESCRIPTOR_FIELDS: tuple[tuple[str, int], ...] = (
+    ("position", 3), ("axis", 3), ("nominal", 1), ("max_torque", 1), ("max_velocity", 1),
+    ("lower_limit", 1), ("upper_limit", 1), ("gains", 3), ("mass", 1), ("dimensions", 3),
+)
+GENERAL_CONSTANT_FIELDS: tuple[tuple[str, int], ...] = (
+    ("gains", 3), ("mass", 1), ("dimensions", 3), ("joint_count", 1), ("foot_size", 3),
+)
+GENERAL_VARYING_FIELDS: tuple[tuple[str, int], ...] = (("angular_velocity", 3), ("command", 3), ("gravity", 3))
+"""o_g = varying (per step) + constant (per robot) = 9 + 11 = 20 numbers, in this order."""
 
 Q_SCALE = 4.6
 QD_SCALE = 35.0

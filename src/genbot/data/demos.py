@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Callable
 
@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from genbot import spec
+from genbot.data.config import CollectConfig
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.policy import Policy
@@ -42,17 +43,6 @@ def bytes_per_sample(num_joints: int, float_bytes: int = 4) -> dict[str, int]:
     ours = float_bytes * (spec.JOINT_OBS_DIM * num_joints + spec.GENERAL_VARYING_DIM + num_joints) + 1  # + done flag
     paper = float_bytes * ((spec.JOINT_OBS_DIM + spec.DESCRIPTOR_DIM) * num_joints + spec.GENERAL_DIM + num_joints)
     return {"genbot": ours, "paper": paper}
-
-
-@dataclass(frozen=True)
-class CollectConfig:
-    steps: int = 600
-    num_envs: int = 4096
-    float16: bool = False
-    compression: str | None = None  # None, "gzip" or "lzf"
-    backend: str = "cpu"
-    device: str = "cpu"
-    seed: int = 7
 
 
 def _create(path: Path, cfg: CollectConfig, robot: RobotModel, source: str, policy_name: str) -> h5py.File:

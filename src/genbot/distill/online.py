@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -29,39 +28,14 @@ import torch
 from torch import nn
 
 from genbot import spec
+from genbot.distill.config import DaggerConfig
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.evaluate import evaluate
 from genbot.generate.robot import RobotModel
 from genbot.io import atomic_torch_save, atomic_write_json
 from genbot.policy.student import URMAPolicy
-from genbot.policy.urma import URMA, URMAConfig
-
-
-@dataclass(frozen=True)
-class DaggerConfig:
-    rounds: int = 30
-    num_envs: int = 256
-    steps_per_round: int = 50
-    beta_rounds: int = 4
-    """Rounds over which the expert's share of the driving falls from 1 to 0."""
-    buffer_per_robot: int = 300_000
-    passes: float = 4.0
-    """Gradient samples per round, as a multiple of the samples the round added."""
-    batch_size: int = 512
-    accumulation: int = 4
-    learning_rate: float = 1e-3
-    min_learning_rate: float = 1e-5
-    weight_decay: float = 0.0
-    grad_clip: float = 5.0
-    eval_every: int = 5
-    """Rounds between validation evaluations (the paper protocol on every training robot); 0 = only at the end."""
-    eval_envs: int = 64
-    seed: int = 0
-    model: URMAConfig = field(default_factory=URMAConfig)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+from genbot.policy.urma import URMA
 
 
 class _Ring:

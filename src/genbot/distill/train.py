@@ -16,43 +16,18 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
 
 import torch
 from torch import nn
 
+from genbot.distill.config import DistillConfig
 from genbot.distill.data import Batch, MixedBatch, SliceLoader, make_slices, open_robots
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl, read_torch
-from genbot.policy.urma import URMA, URMAConfig
-
-
-@dataclass(frozen=True)
-class DistillConfig:
-    mode: str = "per-robot"
-    epochs: int = 80
-    batch_size: int = 64  # per-robot mini-batch; mixed batches are batch_size * accumulation
-    accumulation: int = 8
-    learning_rate: float = 3e-4
-    weight_decay: float = 0.0
-    betas: tuple[float, float] = (0.9, 0.999)
-    grad_clip: float = 5.0
-    slice_steps: int = 100
-    slice_envs: int = 128
-    buffer_slices: int = 1024
-    repeat: int = 3
-    val_steps: int = 100
-    env_fraction: float = 1.0  # use only this share of each robot's trajectories (pure data scaling, C8)
-    seed: int = 0
-    model: URMAConfig = field(default_factory=URMAConfig)
-
-    def loader_batch(self) -> int:
-        return self.batch_size if self.mode == "per-robot" else self.batch_size * self.accumulation
-
-    def steps_per_update(self) -> int:
-        return self.accumulation if self.mode == "per-robot" else 1
+from genbot.policy.urma import URMA
 
 
 def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:

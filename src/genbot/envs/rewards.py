@@ -9,7 +9,7 @@ over feet (or foot pairs), as the paper says, so robots with more joints are not
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import torch
@@ -153,38 +153,63 @@ def stand_still(s):
     return -_standing(s).float() * ((s.q - s.nominal) ** 2).mean(1)
 
 
-TERMS: dict[str, Callable[[StepState], torch.Tensor]] = {
-    "T1_xy_tracking": xy_tracking,
-    "T2_yaw_tracking": yaw_tracking,
-    "T3_z_velocity": z_velocity,
-    "T4_roll_pitch_velocity": roll_pitch_velocity,
-    "T5_roll_pitch_angle": roll_pitch_angle,
-    "T6_joint_nominal": joint_nominal,
-    "T7_joint_position_limits": joint_position_limits,
-    "T8_joint_velocity_limits": joint_velocity_limits,
-    "T9_joint_acceleration": joint_acceleration,
-    "T10_joint_torque": joint_torque,
-    "T11_action_rate": action_rate,
-    "T12_action_smoothness": action_smoothness,
-    "T13_walking_height": walking_height,
-    "T14_air_time": air_time,
-    "T15_symmetry": symmetry,
-    "T16_feet_y_distance": feet_y_distance,
-    "T17_feet_force": feet_force,
-    "T18_self_collision": self_collision,
-    "stand_still": stand_still,
+@dataclass(frozen=True)
+class RewardTerm:
+    """A reward term: its function and whether the curriculum coefficient c scales it."""
+
+    fn: Callable[[StepState], torch.Tensor]
+    curriculum_scaled: bool = True
+    """Every penalty is scaled by c (the paper, App. A); the tracking terms are not."""
+
+
+TERMS: dict[str, RewardTerm] = {
+    "T1_xy_tracking": RewardTerm(xy_tracking, curriculum_scaled=False),
+    "T2_yaw_tracking": RewardTerm(yaw_tracking, curriculum_scaled=False),
+    "T3_z_velocity": RewardTerm(z_velocity),
+    "T4_roll_pitch_velocity": RewardTerm(roll_pitch_velocity),
+    "T5_roll_pitch_angle": RewardTerm(roll_pitch_angle),
+    "T6_joint_nominal": RewardTerm(joint_nominal),
+    "T7_joint_position_limits": RewardTerm(joint_position_limits),
+    "T8_joint_velocity_limits": RewardTerm(joint_velocity_limits),
+    "T9_joint_acceleration": RewardTerm(joint_acceleration),
+    "T10_joint_torque": RewardTerm(joint_torque),
+    "T11_action_rate": RewardTerm(action_rate),
+    "T12_action_smoothness": RewardTerm(action_smoothness),
+    "T13_walking_height": RewardTerm(walking_height),
+    "T14_air_time": RewardTerm(air_time),
+    "T15_symmetry": RewardTerm(symmetry),
+    "T16_feet_y_distance": RewardTerm(feet_y_distance),
+    "T17_feet_force": RewardTerm(feet_force),
+    "T18_self_collision": RewardTerm(self_collision),
+    "stand_still": RewardTerm(stand_still),
 }
-TRACKING_TERMS = frozenset({"T1_xy_tracking", "T2_yaw_tracking"})
-"""Not scaled by the curriculum coefficient (every other term is, unless held at full weight)."""
 
 
-def unscaled_terms(full_weight_penalties: tuple[str, ...] = ()) -> frozenset[str]:
-    """The terms the curriculum coefficient does not scale: tracking, plus the named penalties."""
-    for name in full_weight_penalties:
-        if name not in TERMS or name in TRACKING_TERMS:
-            penalties = ", ".join(t for t in TERMS if t not in TRACKING_TERMS)
-            raise GenbotError(f"full-weight penalty {name!r}: expected one of {penalties}")
-    return TRACKING_TERMS | frozenset(full_weight_penalties)
+def at_full_weight(terms: dict[str, RewardTerm], penalties: tuple[str, ...]) -> dict[str, RewardTerm]:
+    """`terms` with the named penalties no longer scaled by c (EnvConfig.full_weight_penalties)."""
+    scaled = [t for t, term in terms.items() if term.curriculum_scaled]
+    for name in penalties:
+        if name not in scaled:
+            raise GenbotError(f"full-weight penalty {name!r}: expected one of {', '.join(scaled)}")
+    return {name: replace(term, curriculum_scaled=False) if name in penalties else term for name, term in terms.items()}
+
+
+def total(terms: dict[str, RewardTerm], coefficients: dict[str, float], s: StepState, dt: float, curriculum: torch.Tensor,
+          ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The step reward clipped at 0 (App. A) and each active term's contribution: coef x term x dt, times c
+    for the curriculum-scaled terms."""
+    out = torch.zeros_like(curriculum)
+    values = {}
+    for name, term in terms.items():
+        coef = coefficients[name]
+        if coef == 0.0:
+            continue
+        value = coef * term.fn(s) * dt
+        if term.curriculum_scaled:
+            value = value * curriculum
+        values[name] = value
+        out += value
+    return out.clamp(min=0.0), values
 
 
 _PAPER = {

@@ -15,27 +15,11 @@ import torch
 
 from genbot.envs import EnvConfig, LocomotionEnv, rewards
 from genbot.envs.config import RandomizationConfig
-from genbot.envs.locomotion import xy_tracking_error
+from genbot.envs.curriculum import xy_tracking_error
 from genbot.experts.policy import Policy
+from genbot.experts.protocol import EvalProtocol
 from genbot.experts.run_config import policy_env_config
 from genbot.generate.robot import RobotModel
-
-
-@dataclass(frozen=True)
-class EvalProtocol:
-    """The paper's protocol as a config applied on top of a run's env config: every env at
-    curriculum `curriculum` (full randomisation of the run's ranges, noise, pushes), the paper's
-    reward as the common metric whatever reward the run trained with, fixed envs and seed."""
-
-    curriculum: float = 1.0
-    reward_preset: str = "paper"
-    num_envs: int = 256
-    seed: int = 1
-
-    def apply(self, env: EnvConfig, backend: str | None = None, device: str | None = None) -> EnvConfig:
-        return replace(env, fixed_curriculum=self.curriculum, reward_preset=self.reward_preset, reward_overrides={},
-                       full_weight_penalties=(), num_envs=self.num_envs, seed=self.seed,
-                       backend=backend or env.backend, device=device or env.device)
 
 
 @dataclass
@@ -62,7 +46,7 @@ class Evaluation:
 def evaluate(
     policy: Policy, robot: RobotModel, name: str, num_envs: int = 256, backend: str = "cpu", device: str = "cpu",
     seed: int = 1, max_speed: float | None = None, randomization: RandomizationConfig | None = None,
-    env_config: EnvConfig | None = None,
+    env_config: EnvConfig | None = None, max_steps: int = 1000,
 ) -> Evaluation:
     """Under the protocol, on top of `env_config` (default: the policy's own run config where it
     records one, else the paper's MDP). `randomization` replaces the ranges (diagnostics: which
@@ -70,7 +54,7 @@ def evaluate(
     base = policy_env_config(policy, env_config)
     if randomization is not None:
         base = replace(base, randomization=randomization)
-    cfg = EvalProtocol(num_envs=num_envs, seed=seed).apply(base, backend, device)
+    cfg = EvalProtocol(num_envs=num_envs, seed=seed, max_steps=max_steps).apply(base, backend, device)
     env = LocomotionEnv(robot, cfg)
     n = num_envs
     total, length = torch.zeros(n), torch.zeros(n)

@@ -37,6 +37,7 @@ class ExpertJob:
 
 
 def run_folder(root: Path, robot_id: str) -> Path:
+    """`root/<class>/<index>`: where `run_experts` puts a robot's run (a study's `StudyLayout.expert`)."""
     robot_class, index = robot_id.split("/")
     return root / robot_class / f"{int(index):04d}"
 

@@ -4,7 +4,7 @@ Training writes `config.json` with the whole `EnvConfig` (randomisation included
 the PPO config under `expert`; a zoo entry keeps that file's content under `config`. `evaluate`,
 `collect` and `play` rebuild the env from it, so what a run changed in the MDP (observations,
 control, randomisation ranges, action delay, physics options) carries into them, and the
-evaluation protocol is applied on top (`experts.evaluate.EvalProtocol`).
+evaluation protocol is applied on top (`experts.protocol.EvalProtocol`).
 """
 
 from __future__ import annotations

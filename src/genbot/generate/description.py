@@ -29,16 +29,6 @@ DIMENSION_SCALE = 1.0
 JOINT_COUNT_SCALE = 15.0
 FOOT_SIZE_SCALE = 0.25
 
-JOINT_DESCRIPTOR_FIELDS: tuple[tuple[str, int], ...] = (
-    ("position", 3), ("axis", 3), ("nominal", 1), ("max_torque", 1), ("max_velocity", 1),
-    ("lower_limit", 1), ("upper_limit", 1), ("gains", 3), ("mass", 1), ("dimensions", 3),
-)
-GENERAL_CONSTANT_FIELDS: tuple[tuple[str, int], ...] = (
-    ("gains", 3), ("mass", 1), ("dimensions", 3), ("joint_count", 1), ("foot_size", 3),
-)
-GENERAL_VARYING_FIELDS: tuple[tuple[str, int], ...] = (("angular_velocity", 3), ("command", 3), ("gravity", 3))
-"""o_g = varying (per step) + constant (per robot) = 9 + 11 = 20 numbers, in this order."""
-
 
 @dataclass
 class RobotDescription:

@@ -1,5 +1,2 @@
-"""Stage two's model: URMA, the embodiment-aware cross-robot policy."""
-
-from genbot.policy.urma import URMA, URMAConfig, pad_batch, parameter_count
-
-__all__ = ["URMA", "URMAConfig", "pad_batch", "parameter_count"]
+"""Stage two's model: URMA, the embodiment-aware cross-robot policy (`urma`), its sizes (`config`,
+torch-free), the student wrapper (`student`) and the ONNX export (`export`)."""

@@ -16,7 +16,8 @@ import torch
 from genbot import spec
 from genbot.errors import GenbotError
 from genbot.io import atomic_write_bytes, read_safetensors, read_torch
-from genbot.policy.urma import URMA, URMAConfig
+from genbot.policy.urma import URMA
+from genbot.policy.config import URMAConfig
 
 URMA_FORMAT = "genbot-urma/1"
 """The `format` key of a student file's metadata."""

@@ -20,44 +20,15 @@ into its three input blocks, so per sample and joint only the small latent produ
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
-
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 from genbot import spec
+from genbot.policy.config import URMAConfig
 
 LN_EPS = 1e-6
 TAU_MIN = 0.015
-
-
-@dataclass(frozen=True)
-class URMAConfig:
-    description_dim: int = spec.DESCRIPTOR_DIM
-    joint_obs_dim: int = spec.JOINT_OBS_DIM
-    general_dim: int = spec.GENERAL_DIM
-    heads: int = 3
-    mask_dim: int = 128  # L_d, the softmax dimension
-    joint_latent_dim: int = 8
-    general_latent_dim: int = 128
-    core_dims: tuple[int, ...] = (512, 256, 256)
-    action_description_dim: int = 256
-    decoder_dim: int = 256
-    with_log_std: bool = True  # the released model's per-joint log-std head (256 -> 1)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-URMA_PRESETS: dict[str, URMAConfig] = {
-    "paper": URMAConfig(),
-    "cpu": URMAConfig(mask_dim=64, general_latent_dim=64, core_dims=(256, 128, 128), action_description_dim=128, decoder_dim=128),
-    "tiny": URMAConfig(mask_dim=32, joint_latent_dim=4, general_latent_dim=32, core_dims=(128, 64, 64),
-                       action_description_dim=64, decoder_dim=64),
-}
-"""Student sizes: `paper` (2.1M parameters, the released model), `cpu` (the CPU study's students:
-half the widths, a quarter of the pooled latent), `tiny` (smoke runs in minutes)."""
 
 
 class _Head(nn.Module):

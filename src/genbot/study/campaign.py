@@ -27,6 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from genbot.io import atomic_write_json, read_json
+from genbot.study.layout import StudyLayout
 from genbot.study.plan import CountPlan
 from genbot.zoo import store
 
@@ -106,11 +107,11 @@ def expert_return(entry: store.Entry) -> float:
     return float(entry.data["evaluation"]["mean_return"])
 
 
-def train_missing(plan: CountPlan, root: Path, work: Path, max_experts: int | None, executor: str, workers: int,
+def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, executor: str, workers: int,
                   log: Callable[[str], None]) -> None:
     """Train the next `max_experts` (None: all) training robots the zoo lacks, in plan order, and
     add each to the zoo as it finishes (a stop after any expert leaves a usable zoo)."""
-    from genbot.experts.fanout import run_experts, run_folder
+    from genbot.experts.fanout import run_experts
 
     missing = [r for r in plan.robot_ids(plan.train) if not (root / store.expert_id(r) / store.ENTRY).is_file()]
     todo = missing if max_experts is None else missing[:max_experts]
@@ -122,10 +123,10 @@ def train_missing(plan: CountPlan, root: Path, work: Path, max_experts: int | No
         if row["status"].startswith("failed"):
             log(f"  {row['robot']}: {row['status']}")
             return
-        entry = store.add_expert(run_folder(work / "experts", row["robot"]), root, envs=plan.expert_eval_envs)
+        entry = store.add_expert(work.expert(row["robot"]), root, envs=plan.expert_eval_envs)
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 (gate {plan.gate:g})")
 
-    run_experts(todo, work / "experts", plan.expert_preset, executor, workers=workers, iterations=plan.expert_iterations,
+    run_experts(todo, work.experts, plan.expert_preset, executor, workers=workers, iterations=plan.expert_iterations,
                 num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
 
 
@@ -135,24 +136,25 @@ def _record(result) -> dict[str, float]:
 
 
 def protocol(plan: CountPlan) -> dict[str, Any]:
-    return {"curriculum": 1.0, "max_steps": 1000, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
+    return {"curriculum": 1.0, "max_steps": plan.eval_steps, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
 
 
-def _evaluate_all(policy, robots: list[str], cache: Path, plan: CountPlan) -> dict[str, dict[str, float]]:
+def _evaluate_all(policy, robots: list[str], work: StudyLayout, name: str, plan: CountPlan) -> dict[str, dict[str, float]]:
     """One record per robot, each cached as it finishes (a killed evaluation resumes)."""
     from genbot.experts.evaluate import evaluate
     from genbot.generate.importer import import_robot
 
     out = {}
     for rid in robots:
-        path = cache / f"{rid.replace('/', '_')}.json"
+        path = work.evaluation(name, rid)
         if not path.is_file():
-            atomic_write_json(path, _record(evaluate(policy, import_robot(rid), rid, num_envs=plan.eval_envs, seed=plan.seed + 1)))
+            atomic_write_json(path, _record(evaluate(policy, import_robot(rid), rid, num_envs=plan.eval_envs, seed=plan.seed + 1,
+                                                     max_steps=plan.eval_steps)))
         out[rid] = read_json(path)
     return out
 
 
-def baseline(plan: CountPlan, root: Path, work: Path, from_zoo: bool) -> dict[str, Any] | None:
+def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool) -> dict[str, Any] | None:
     """The zero-action (nominal pose) policy on the test robots, kept in the zoo beside the students."""
     from genbot.experts.policy import NominalPosePolicy
 
@@ -165,7 +167,7 @@ def baseline(plan: CountPlan, root: Path, work: Path, from_zoo: bool) -> dict[st
     if from_zoo:
         return None
     data = {"policy": "nominal pose (zero action)", "protocol": protocol(plan),
-            "test": _evaluate_all(NominalPosePolicy(), tests, work / "evals" / "baseline", plan)}
+            "test": _evaluate_all(NominalPosePolicy(), tests, work, "baseline", plan)}
     atomic_write_json(path, data)
     return data
 
@@ -183,31 +185,32 @@ def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.
     return entry if same else None
 
 
-def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: Path, largest: bool) -> store.Entry:
+def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: StudyLayout, largest: bool) -> store.Entry:
     """Demonstrations from the zoo's experts (`root`), offline distillation, evaluation, and the
     student's entry in `students_at`."""
-    from genbot.data.demos import CollectConfig, collect
-    from genbot.distill.train import DistillConfig, distill
+    from genbot.data.config import CollectConfig
+    from genbot.data.demos import collect
+    from genbot.distill.config import DistillConfig
+    from genbot.distill.train import distill
     from genbot.generate.importer import import_robot
+    from genbot.policy.config import URMA_PRESETS
     from genbot.policy.student import URMAPolicy
-    from genbot.policy.urma import URMA_PRESETS
 
     files = []
     for rid in student.robots:
-        path = work / "demos" / f"{rid.replace('/', '_')}.h5"
+        path = work.demo(rid)
         expert = store.load_policy(f"{store.PREFIX}{store.expert_id(rid)}", root=root)
         files.append(collect(expert, import_robot(rid), path, CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs,
                                                                              seed=plan.seed + 7), rid))
-    folder = work / "students" / student.key
+    folder = work.student(student.key)
     if not (folder / "metrics.json").is_file():
         cfg = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
                             buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
                             seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
         distill(files, folder, cfg, resume=(folder / "latest.pt").exists())
     policy = URMAPolicy(folder / "best.pt")
-    cache = work / "evals" / student.key
-    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), cache, plan),
-                  "train": _evaluate_all(policy, list(student.robots), cache, plan)}
+    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, student.key, plan),
+                  "train": _evaluate_all(policy, list(student.robots), work, student.key, plan)}
     notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
              "data_fraction": student.data_fraction}
     return store.add_student(folder, f"{plan.name}/{student.name}", students_at, evaluation=evaluation, replace=True, notes=notes,
@@ -276,7 +279,7 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     from genbot.study.campaign_report import write_outputs
 
     root = Path(root or store.default_root())
-    work = Path(work or Path("runs") / plan.name)
+    work = StudyLayout(Path(work or Path("runs") / plan.name))
     students_at = Path(student_root or root)
     if not from_zoo and max_experts != 0:
         train_missing(plan, root, work, max_experts, executor, workers, log)

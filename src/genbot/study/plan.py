@@ -21,7 +21,6 @@ from genbot.errors import GenbotError
 from genbot.generate import splits
 from genbot.generate.tables import CLASSES
 
-
 CPU_QUADRUPED_TRAIN: tuple[int, ...] = (
     11, 179, 274, 25, 195, 231, 88, 127, 267, 18, 186, 4, 307, 70, 140, 232, 60, 117, 268, 12, 187, 254, 23, 146,
     235, 58, 121, 293, 19, 176, 256, 96, 150, 228, 34, 3,
@@ -61,6 +60,8 @@ class Plan:
     distill_repeat: int = 3
     small_model: bool = False  # a narrow URMA (for CPU-sized plans)
     eval_envs: int = 2048
+    eval_steps: int = 1000
+    """Evaluation episode length (the paper's protocol: 1000); shorter only for quick plans."""
     ood_scales: tuple[float, ...] = (0.6, 0.2, 0.1, 0.001)
     seed: int = 0
     curves: tuple[str, ...] = CURVES
@@ -91,7 +92,7 @@ class Plan:
             fail("curves", list(self.curves), f"a non-empty subset of {', '.join(CURVES)}")
         if self.expert_preset not in PRESETS:
             fail("expert_preset", self.expert_preset, f"one of {', '.join(PRESETS)}")
-        for name in ("collect_steps", "collect_envs", "distill_epochs", "distill_buffer_slices", "distill_repeat", "eval_envs"):
+        for name in ("collect_steps", "collect_envs", "distill_epochs", "distill_buffer_slices", "distill_repeat", "eval_envs", "eval_steps"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 fail(name, value, "a positive integer")
@@ -162,12 +163,14 @@ class CountPlan:
     eval_envs: int = 64
     """Envs per student evaluation (test and own robots): 24 test robots x 64 envs put the standard
     error of a student's test mean near 0.3 at a quarter of 256 envs' cost."""
+    eval_steps: int = 1000
+    """Evaluation episode length (the paper's protocol: 1000); shorter only for quick plans."""
     seed: int = 0
 
     def __post_init__(self) -> None:
         from genbot.experts.config import PRESETS
         from genbot.generate.variants import class_size
-        from genbot.policy.urma import URMA_PRESETS
+        from genbot.policy.config import URMA_PRESETS
 
         def fail(field_name: str, value: Any, expected: str) -> None:
             raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
@@ -193,7 +196,7 @@ class CountPlan:
             if not positive_ints(values) or max(values) > len(self.train):
                 fail(field_name, list(values), f"positive robot counts up to the {len(self.train)} training robots")
         for field_name in ("seeds", "expert_iterations", "expert_eval_envs", "collect_steps", "collect_envs", "distill_epochs",
-                           "distill_buffer_slices", "eval_envs"):
+                           "distill_buffer_slices", "eval_envs", "eval_steps"):
             if not positive_ints([getattr(self, field_name)]):
                 fail(field_name, getattr(self, field_name), "a positive integer")
         if self.expert_envs is not None and not positive_ints([self.expert_envs]):

@@ -15,6 +15,7 @@ from typing import Callable
 from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES
 from genbot.io import atomic_write_json, read_json
+from genbot.study.layout import StudyLayout
 from genbot.study.plan import Plan
 
 
@@ -84,19 +85,20 @@ def _restricted_knees(robot_id: str) -> list[str]:
 
 
 def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, log: Callable[[str], None] = print) -> dict:
-    from genbot.data.demos import CollectConfig, collect
+    from genbot.data.config import CollectConfig
+    from genbot.data.demos import collect
     from genbot.deploy.transfer import restrict_joints
-    from genbot.distill.train import DistillConfig, distill
+    from genbot.distill.config import DistillConfig
+    from genbot.distill.train import distill
+    from genbot.experts.config import PRESETS
     from genbot.experts.evaluate import evaluate
-    from genbot.experts.fanout import run_experts, run_folder
+    from genbot.experts.fanout import run_experts
     from genbot.experts.policy import ExpertPolicy
     from genbot.generate.importer import import_robot
-    from genbot.policy.student import URMAPolicy
-    from genbot.policy.urma import URMA_PRESETS
-    from genbot.study.report import write_outputs
-
-    from genbot.experts.config import PRESETS
     from genbot.host import check_device
+    from genbot.policy.config import URMA_PRESETS
+    from genbot.policy.student import URMAPolicy
+    from genbot.study.report import write_outputs
 
     backend = PRESETS[plan.expert_preset].backend  # a gpu plan on a machine without one fails here, not at stage 1
     try:
@@ -105,10 +107,11 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
         raise GenbotError(f"plan {plan.name}: expert_preset {plan.expert_preset} runs on the {backend} backend: {e}") from None
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "plan.json", plan.to_dict())
+    work = StudyLayout(out)
     pool = students(plan)
     train_robots = sorted({r for s in pool.values() for r in s.robots})
     log(f"stage 1/4: experts for {len(train_robots)} training robots")
-    rows = run_experts(train_robots, out / "experts", plan.expert_preset, executor, workers=workers,
+    rows = run_experts(train_robots, work.experts, plan.expert_preset, executor, workers=workers,
                        iterations=plan.expert_iterations, num_envs=plan.expert_envs)
     failed = [r for r in rows if r["status"].startswith("failed")]
     if failed:
@@ -118,15 +121,14 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
     log("stage 2/4: demonstrations")
     files = {}
     for rid in sorted(ok):
-        path = out / "demos" / f"{rid.replace('/', '_')}.h5"
-        files[rid] = collect(ExpertPolicy(run_folder(out / "experts", rid)), import_robot(rid), path,
+        files[rid] = collect(ExpertPolicy(work.expert(rid)), import_robot(rid), work.demo(rid),
                              CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed), rid)
 
     unique = {s.name: s for s in pool.values()}
     log(f"stage 3/4: {len(unique)} students")
     model = URMA_PRESETS["tiny" if plan.small_model else "paper"]
     for name, student in unique.items():
-        folder = out / "students" / name.replace("@", "_")
+        folder = work.student(name)
         if (folder / "metrics.json").is_file():
             continue
         cfg = DistillConfig(epochs=plan.distill_epochs, buffer_slices=plan.distill_buffer_slices, repeat=plan.distill_repeat,
@@ -139,13 +141,13 @@ def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, 
     log(f"stage 4/4: {len(jobs)} evaluations")
     results = []
     for job in jobs:
-        path = out / "evals" / f"{job.key.replace('@', '_')}.json"
+        path = work.evaluation(job.key)
         if not path.is_file():
             robot = import_robot(job.robot)
             if job.knee_scale is not None:
                 robot = restrict_joints(robot, {k: job.knee_scale for k in _restricted_knees(job.robot)})
-            policy = URMAPolicy(out / "students" / job.student.name.replace("@", "_") / "best.pt")
-            r = evaluate(policy, robot, job.robot, num_envs=plan.eval_envs, seed=plan.seed + 1)
+            policy = URMAPolicy(work.student(job.student.name) / "best.pt")
+            r = evaluate(policy, robot, job.robot, num_envs=plan.eval_envs, seed=plan.seed + 1, max_steps=plan.eval_steps)
             atomic_write_json(path, {"student": job.student.name, "robot": job.robot, "knee_scale": job.knee_scale,
                                      **r.summary()})
         # One evaluation can serve several curves (C1 and C5 share in-class robots): label it here.

@@ -1,0 +1,59 @@
+"""The robot's state as the rewards, terminations and observations read it, from the simulator's
+buffers once per control step, and the quaternion maths that frames it in the trunk."""
+
+from __future__ import annotations
+
+import torch
+
+from genbot.envs.view import EnvView
+
+
+def quat_rotate_inverse(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotate world vectors v [N, ..., 3] into the frames of quaternions q [N, 4] (w, x, y, z)."""
+    w, xyz = q[:, :1], q[:, 1:]
+    while w.dim() < v.dim():
+        w, xyz = w[:, None], xyz[:, None]
+    t = 2.0 * torch.cross(xyz.expand_as(v), v, dim=-1)
+    return v - w * t + torch.cross(xyz.expand_as(v), t, dim=-1)
+
+
+def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    cr, sr, cp, sp, cy, sy = (f(a / 2) for a in (roll, pitch, yaw) for f in (torch.cos, torch.sin))
+    return torch.stack(
+        [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], 1
+    )
+
+
+def read_state(env: EnvView) -> dict[str, torch.Tensor]:
+    """Joint and trunk state in the trunk frame, contacts (a body touches when its contact sensor
+    reads > 1 N, as released) and the feet's lateral positions."""
+    sim, scene = env.sim, env.scene
+    get = lambda t: t.to(env.device, torch.float32)  # noqa: E731
+    qpos, qvel = get(sim.qpos), get(sim.qvel)
+    quat = qpos[:, 3:7]
+    sensors = get(sim.sensordata)
+    nb = len(scene.contact_bodies)
+    blocks = sensors[:, scene.contact_sensor_adr : scene.contact_sensor_adr + 4 * nb].reshape(-1, nb, 4)
+    touching = (blocks[..., 0] > 0) & (blocks[..., 1:].norm(dim=-1) > 1.0)  # [N, B]
+    feet = blocks[:, scene.foot_slots]
+    nonfoot = touching.clone()
+    nonfoot[:, scene.foot_slots] = False
+    gravity = quat_rotate_inverse(quat, env.down)
+    xpos = get(sim.xpos)
+    feet_local = quat_rotate_inverse(quat, xpos[:, scene.feet] - xpos[:, scene.trunk : scene.trunk + 1])
+    return {
+        "qpos": qpos,
+        "q": qpos[:, scene.qpos_adr],
+        "qd": qvel[:, scene.dof_adr],
+        "height": qpos[:, 2],
+        "lin_vel": quat_rotate_inverse(quat, qvel[:, 0:3]),
+        "ang_vel": qvel[:, 3:6],  # the free joint's angular velocity is already in the body frame
+        "gravity": gravity,
+        "roll_pitch": torch.stack([torch.atan2(gravity[:, 1], -gravity[:, 2]), torch.asin((-gravity[:, 0]).clamp(-1, 1))], 1),
+        "torque": get(sim.actuator_force),
+        "foot_force": feet[..., 1:].norm(dim=-1),
+        "contact": touching[:, scene.foot_slots],
+        "nonfoot_contact": nonfoot.any(1),
+        "self_contact": sensors[:, scene.self_sensor_adr] > 0,
+        "feet_y": feet_local[..., 1],
+    }

@@ -1,0 +1,45 @@
+"""Where a study keeps its work: one tree for both kinds of study (`runner.run_study`'s curves and
+`campaign.run_campaign`'s count curve, which the main job runs too), so every stage of either finds
+the others' files and resumes from them.
+
+    experts/<class>/<index>/   expert run folders (experts.fanout.run_folder)
+    demos/<class>_<index>.h5   demonstrations, regenerated rather than stored
+    students/<name>/           distillation folders (best.pt, latest.pt, metrics.json)
+    evals/<name>[/<robot>].json evaluation records, one file each, so a killed stage resumes
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+def slug(name: str) -> str:
+    """A robot id or student name as one path component."""
+    return name.replace("/", "_").replace("@", "_")
+
+
+@dataclass(frozen=True)
+class StudyLayout:
+    root: Path
+
+    @property
+    def experts(self) -> Path:
+        return self.root / "experts"
+
+    def expert(self, robot_id: str) -> Path:
+        robot_class, index = robot_id.split("/")
+        return self.experts / robot_class / f"{int(index):04d}"
+
+    def demo(self, robot_id: str) -> Path:
+        return self.root / "demos" / f"{slug(robot_id)}.h5"
+
+    def student(self, name: str) -> Path:
+        return self.root / "students" / slug(name)
+
+    def evaluation(self, name: str, robot_id: str | None = None) -> Path:
+        """One evaluation record: a student's on one robot (`evals/<name>/<robot>.json`), or a whole
+        evaluation job's (`evals/<name>.json`)."""
+        if robot_id is None:
+            return self.root / "evals" / f"{slug(name)}.json"
+        return self.root / "evals" / slug(name) / f"{slug(robot_id)}.json"
