@@ -181,12 +181,9 @@ def cmd_split(args: argparse.Namespace) -> None:
 
 def _slug(source: str) -> str:
     """`quadruped/8` -> `quadruped_0008`; a file path -> its stem."""
-    from genbot.generate.variants import parse_id
+    from genbot.generate.variants import RobotId, is_id
 
-    try:
-        return parse_id(source).id.replace("/", "_")
-    except GenbotError:
-        return Path(source).stem
+    return RobotId.parse(source).slug if is_id(source) else Path(source).stem
 
 
 def _robot(source: str, args: argparse.Namespace | None = None):
@@ -444,6 +441,8 @@ def cmd_study(args: argparse.Namespace) -> None:
 
     plan = load_plan(args.plan)
     console = _console()
+    if args.estimate:
+        return _estimate(plan, args)
     if isinstance(plan, CountPlan):
         return _count_study(plan, args, console)
     if args.from_zoo or args.max_experts is not None or args.experts_only:
@@ -453,6 +452,20 @@ def cmd_study(args: argparse.Namespace) -> None:
     for point in summary["points"]:
         console.print(f"  {point['curve']:3s} x={point['x']:<6g} return {point['mean_return']:.2f} +- {point['std_return']:.2f}")
     console.print(f"figure {out / 'scaling.png'}, report {out / 'report.md'}, points {out / 'points.csv'}")
+
+
+def _estimate(plan, args: argparse.Namespace) -> None:
+    from genbot.io import atomic_write_json
+    from genbot.study.estimate import estimate, measured_rates, paper_rates, table
+    from genbot.study.plan import CountPlan
+
+    if isinstance(plan, CountPlan):
+        raise GenbotError(f"plan {plan.name}: --estimate is for curve plans (paper, tiny or a plan file); a count plan's cost is its zoo")
+    rates = measured_rates(args.gpu_check) if args.gpu_check else paper_rates()
+    result = estimate(plan, rates, args.gpus)
+    print(table(result))
+    if args.json:
+        atomic_write_json(args.json, result)
 
 
 def _count_study(plan, args: argparse.Namespace, console) -> None:
@@ -813,6 +826,11 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
     q.add_argument("--max-experts", type=COUNT, help="train at most N missing experts this time (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
+    q = p.add_argument_group("cost, before anything runs")
+    q.add_argument("--estimate", action="store_true", help="print GPU-hours per stage and the wall clock on --gpus GPUs; run nothing")
+    q.add_argument("--gpus", type=POSITIVE, default=1, help="GPUs the estimate spreads the work over")
+    q.add_argument("--gpu-check", type=Path, help="rates from benchmarks/gpu_check.sh's gpu_check.json (default: the paper's anchors)")
+    q.add_argument("--json", type=Path, help="also write the estimate here")
     p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")
@@ -941,6 +959,9 @@ def main(argv: list[str] | None = None) -> int:
     except GenbotError as e:
         print(f"genbot: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`genbot split ... | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as e:  # a path the checks up front could not foresee (a full disk, a file that vanished)
         where = f"{e.filename}: " if e.filename else ""
         print(f"genbot: error: {where}{e.strerror or e}", file=sys.stderr)

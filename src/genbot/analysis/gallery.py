@@ -18,6 +18,7 @@ from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable
 
+from genbot.generate.variants import RobotId
 from genbot.host import die_with_parent
 from genbot.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 
@@ -42,7 +43,7 @@ def render(robot_id: str, out: Path) -> dict[str, Any]:
     from genbot.generate.description import set_nominal
     from genbot.generate.importer import import_robot
 
-    stem = out / robot_id.replace("/", "_")
+    stem = out / RobotId.parse(robot_id).slug
     png, facts_file = stem.with_suffix(".png"), stem.with_suffix(".json")
     if png.is_file() and facts_file.is_file():
         return read_json(facts_file)
@@ -86,7 +87,7 @@ def contact_sheet(rows: list[dict[str, Any]], out: Path, path: Path) -> Path:
     draw = ImageDraw.Draw(sheet)
     for i, row in enumerate(rows):
         x, y = (i % cols) * w, (i // cols) * h
-        with Image.open(out / f"{row['id'].replace('/', '_')}.png") as thumb:
+        with Image.open(out / f"{RobotId.parse(row['id']).slug}.png") as thumb:
             sheet.paste(thumb.convert("RGB"), (x, y))
         draw.text((x + 6, y + 4), row["id"], fill="white")
     buffer = io.BytesIO()
@@ -100,7 +101,7 @@ def index_html(rows: list[dict[str, Any]], sheets: dict[str, str]) -> str:
     for r in rows:
         size = " x ".join(f"{v:.2f}" for v in r["size_m"])
         cells.append(
-            f'<figure><img src="thumbs/{html.escape(r["id"].replace("/", "_"))}.png" loading="lazy" alt="{html.escape(r["id"])}">'
+            f'<figure><img src="thumbs/{html.escape(RobotId.parse(r["id"]).slug)}.png" loading="lazy" alt="{html.escape(r["id"])}">'
             f'<figcaption><b>{html.escape(r["id"])}</b><br>{r["knees"]} knee(s), limit {html.escape(r["knee_limit"])}<br>'
             f'{html.escape(r["geometry"])}, {r["joints"]} joints<br>{size} m, {r["mass_kg"]:.1f} kg</figcaption></figure>')
     links = " ".join(f'<a href="{html.escape(p)}">{html.escape(c)} sheet</a>' for c, p in sheets.items())

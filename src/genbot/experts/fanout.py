@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from genbot.errors import GenbotError
+from genbot.generate.variants import RobotId
 from genbot.host import die_with_parent
 
 EXECUTORS = ("local", "ray")
@@ -34,12 +35,6 @@ class ExpertJob:
     device: str = "cpu"
     torch_threads: int | None = None
     overrides: dict[str, Any] = field(default_factory=dict)  # ExpertConfig fields
-
-
-def run_folder(root: Path, robot_id: str) -> Path:
-    """`root/<class>/<index>`: where `run_experts` puts a robot's run (a study's `StudyLayout.expert`)."""
-    robot_class, index = robot_id.split("/")
-    return root / robot_class / f"{int(index):04d}"
 
 
 def run_job(job: ExpertJob) -> dict[str, Any]:
@@ -131,7 +126,7 @@ def run_experts(
     check_device(backend, device)
     threads = 1 if executor == "local" and workers > 1 else None
     jobs = [
-        ExpertJob(rid, str(run_folder(root, rid)), preset, iterations, num_envs, backend, device, threads, dict(overrides or {}))
+        ExpertJob(rid, str(RobotId.parse(rid).folder(root)), preset, iterations, num_envs, backend, device, threads, dict(overrides or {}))
         for rid in robot_ids
     ]
     if executor == "local":

@@ -24,7 +24,7 @@ from genbot.errors import GenbotError
 from genbot.generate import splits
 from genbot.generate.robot import SCHEMA_VERSION, build_robot, hold_nominal
 from genbot.generate.tables import CLASSES
-from genbot.generate.variants import Variant, all_variants, enumerate_class
+from genbot.generate.variants import RobotId, Variant, all_variants, enumerate_class
 from genbot.host import die_with_parent
 from genbot.io import atomic_dir, atomic_write_json, output_dir, read_json
 
@@ -39,10 +39,6 @@ def generator_fingerprint() -> str:
     for path in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
-
-
-def robot_dir(out: Path, robot_class: str, index: int) -> Path:
-    return out / robot_class / f"{index:04d}"
 
 
 def urdf_joint_count(urdf: str) -> int:
@@ -71,7 +67,7 @@ def _existing(folder: Path) -> dict[str, Any] | None:
 
 def generate_robot(out: Path, variant: Variant) -> dict[str, Any]:
     """Build, check and write one robot (or reuse it); returns its index row with check results."""
-    folder = robot_dir(out, variant.robot_class, variant.index)
+    folder = variant.robot_id.folder(out)
     meta = _existing(folder)
     if meta is not None:
         return _row(meta)
@@ -191,5 +187,4 @@ def load_index(out: Path) -> dict[str, Any]:
 
 
 def load_robot_meta(out: Path, robot_id: str) -> dict[str, Any]:
-    robot_class, index = robot_id.split("/")
-    return read_json(robot_dir(out, robot_class, int(index)) / "robot.json", "robot metadata")
+    return read_json(RobotId.parse(robot_id).folder(out) / "robot.json", "robot metadata")

@@ -103,7 +103,7 @@ def describe_variant(variant: Variant, tree: Tree) -> RobotDescription:
     ]
     feet = [link.name for link in tree.links if re.fullmatch(table.feet_regex, link.name)]
     return RobotDescription(
-        name=variant.id.replace("/", "_"),
+        name=variant.robot_id.slug,
         robot_class=variant.robot_class,
         joint_names=names,
         nominal=nominal,

@@ -10,13 +10,12 @@ union of the per-class subsets at that fraction (as in the released jobs, releas
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 
 import numpy as np
 
 from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES
-from genbot.generate.variants import class_size
+from genbot.generate.variants import RobotId, class_size
 
 _SHARED_TEST = (
     0, 7, 8, 20, 31, 32, 37, 41, 46, 47, 48, 50, 51, 55, 71, 72, 75, 97, 104, 111, 113, 122, 124, 128,
@@ -60,20 +59,10 @@ def fraction_subset(robot_class: str, fraction: float, seed: int = DEFAULT_SEED)
     return sorted(pool[i] for i in order[:count])
 
 
-@dataclass(frozen=True)
-class RobotRef:
-    robot_class: str
-    index: int
-
-    @property
-    def id(self) -> str:
-        return f"{self.robot_class}/{self.index:04d}"
-
-
 _SPEC = re.compile(r"^(all|humanoid|quadruped|hexapod)(?::(train|test|all))?(?:@([0-9.]+))?$")
 
 
-def select(spec: str, seed: int = DEFAULT_SEED) -> list[RobotRef]:
+def select(spec: str, seed: int = DEFAULT_SEED) -> list[RobotId]:
     """Robots named by a selection spec, in class-then-index order, without duplicates.
 
     Grammar (comma-separated terms): `CLASS[:SPLIT][@FRACTION]` or an explicit id `CLASS/INDEX`;
@@ -108,4 +97,4 @@ def select(spec: str, seed: int = DEFAULT_SEED) -> list[RobotRef]:
                 indices = list(range(class_size(c)))
             chosen.update((c, i) for i in indices)
     order = {c: k for k, c in enumerate(CLASSES)}
-    return [RobotRef(c, i) for c, i in sorted(chosen, key=lambda ci: (order[ci[0]], ci[1]))]
+    return [RobotId(c, i) for c, i in sorted(chosen, key=lambda ci: (order[ci[0]], ci[1]))]

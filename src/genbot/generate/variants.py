@@ -10,9 +10,47 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 
 from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES, KNEE_COUNTS, TABLES, GeometryVariant, JointLimitVariant
+
+
+_ID = re.compile(r"^(humanoid|quadruped|hexapod)/(\d+)$")
+
+
+@dataclass(frozen=True, order=True)
+class RobotId:
+    """A GenBot-1K robot's name. Every conversion goes through it: `quadruped/0008` as text (ids,
+    zoo ids, JSON), `quadruped_0008` inside a file name, `<root>/quadruped/0008` as a folder."""
+
+    robot_class: str
+    index: int
+
+    @classmethod
+    def parse(cls, text: str) -> RobotId:
+        """`quadruped/8` or `quadruped/0008`; a clear error for anything else or out of range."""
+        match = _ID.match(text.strip())
+        if not match:
+            raise GenbotError(f"robot id {text!r}: expected CLASS/INDEX with CLASS one of {', '.join(CLASSES)}")
+        robot_class, index = match.group(1), int(match.group(2))
+        if index >= class_size(robot_class):
+            raise GenbotError(f"robot id {text!r}: {robot_class} indices are 0..{class_size(robot_class) - 1}")
+        return cls(robot_class, index)
+
+    def __str__(self) -> str:
+        return f"{self.robot_class}/{self.index:04d}"
+
+    @property
+    def id(self) -> str:
+        return str(self)
+
+    @property
+    def slug(self) -> str:
+        return f"{self.robot_class}_{self.index:04d}"
+
+    def folder(self, root: Path) -> Path:
+        return root / self.robot_class / f"{self.index:04d}"
 
 
 @dataclass(frozen=True)
@@ -27,8 +65,12 @@ class Variant:
     geometry_index: int  # position in the class's full geometry list (not the 0-knee subset)
 
     @property
+    def robot_id(self) -> RobotId:
+        return RobotId(self.robot_class, self.index)
+
+    @property
     def id(self) -> str:
-        return f"{self.robot_class}/{self.index:04d}"
+        return str(self.robot_id)
 
     @property
     def joint_limit(self) -> JointLimitVariant:
@@ -62,9 +104,6 @@ def class_size(robot_class: str) -> int:
     return len(enumerate_class(robot_class))
 
 
-_ID = re.compile(r"^(humanoid|quadruped|hexapod)/(\d+)$")
-
-
 def is_id(text: str) -> bool:
     """Whether `text` has the shape of a GenBot id (CLASS/INDEX), as opposed to a robot file path."""
     return bool(_ID.match(text.strip()))
@@ -72,11 +111,5 @@ def is_id(text: str) -> bool:
 
 def parse_id(text: str) -> Variant:
     """`quadruped/8` or `quadruped/0008` -> its Variant; a clear error for anything else."""
-    match = _ID.match(text.strip())
-    if not match:
-        raise GenbotError(f"robot id {text!r}: expected CLASS/INDEX with CLASS one of {', '.join(CLASSES)}")
-    robot_class, index = match.group(1), int(match.group(2))
-    variants = enumerate_class(robot_class)
-    if index >= len(variants):
-        raise GenbotError(f"robot id {text!r}: {robot_class} indices are 0..{len(variants) - 1}")
-    return variants[index]
+    rid = RobotId.parse(text)
+    return enumerate_class(rid.robot_class)[rid.index]

@@ -27,7 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from genbot.io import atomic_write_json, read_json
-from genbot.study.layout import StudyLayout
+from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
 from genbot.zoo import store
 
@@ -243,7 +243,7 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
     policy = None
     made = []
     for label, robot in picks:
-        path = out / "clips" / f"{name}_{robot.replace('/', '_')}.gif"
+        path = out / "clips" / f"{name}_{slug(robot)}.gif"
         if not path.is_file():
             policy = policy or URMAPolicy(entries[name].weights)
             path.parent.mkdir(parents=True, exist_ok=True)

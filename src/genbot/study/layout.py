@@ -2,7 +2,7 @@
 `campaign.run_campaign`'s count curve, which the main job runs too), so every stage of either finds
 the others' files and resumes from them.
 
-    experts/<class>/<index>/   expert run folders (experts.fanout.run_folder)
+    experts/<class>/<index>/   expert run folders (RobotId.folder, as experts.fanout.run_experts writes them)
     demos/<class>_<index>.h5   demonstrations, regenerated rather than stored
     students/<name>/           distillation folders (best.pt, latest.pt, metrics.json)
     evals/<name>[/<robot>].json evaluation records, one file each, so a killed stage resumes
@@ -13,10 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from genbot.generate.variants import RobotId, is_id
+
 
 def slug(name: str) -> str:
-    """A robot id or student name as one path component."""
-    return name.replace("/", "_").replace("@", "_")
+    """A student name (`all@0.5`) or a robot id (`quadruped/0008`, RobotId.slug) as one path component."""
+    return RobotId.parse(name).slug if is_id(name) else name.replace("/", "_").replace("@", "_")
 
 
 @dataclass(frozen=True)
@@ -28,8 +30,7 @@ class StudyLayout:
         return self.root / "experts"
 
     def expert(self, robot_id: str) -> Path:
-        robot_class, index = robot_id.split("/")
-        return self.experts / robot_class / f"{int(index):04d}"
+        return RobotId.parse(robot_id).folder(self.experts)
 
     def demo(self, robot_id: str) -> Path:
         return self.root / "demos" / f"{slug(robot_id)}.h5"

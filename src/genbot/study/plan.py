@@ -20,6 +20,7 @@ from typing import Any
 from genbot.errors import GenbotError
 from genbot.generate import splits
 from genbot.generate.tables import CLASSES
+from genbot.generate.variants import RobotId
 
 CPU_QUADRUPED_TRAIN: tuple[int, ...] = (
     11, 179, 274, 25, 195, 231, 88, 127, 267, 18, 186, 4, 307, 70, 140, 232, 60, 117, 268, 12, 187, 254, 23, 146,
@@ -120,11 +121,11 @@ class Plan:
         else:
             pool = self.pool(robot_class)
             indices = pool[: max(1, round(fraction * len(pool)))]
-        return [f"{robot_class}/{i:04d}" for i in sorted(indices)]
+        return [str(RobotId(robot_class, i)) for i in sorted(indices)]
 
     def tests(self, robot_class: str) -> list[str]:
         indices = self.test_robots[robot_class] if self.test_robots else splits.test_set(robot_class)
-        return [f"{robot_class}/{i:04d}" for i in indices]
+        return [str(RobotId(robot_class, i)) for i in indices]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -219,7 +220,7 @@ class CountPlan:
             fail("distill_mode", self.distill_mode, "per-robot or mixed")
 
     def robot_ids(self, indices: tuple[int, ...] | list[int]) -> list[str]:
-        return [f"{self.robot_class}/{i:04d}" for i in indices]
+        return [str(RobotId(self.robot_class, i)) for i in indices]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -241,7 +242,7 @@ schedule on the zoo's first `PIPELINE_ROBOTS` passed experts, tested on 4 held-o
 
 
 PLANS: dict[str, Plan] = {
-    "paper": Plan(name="paper"),
+    "paper": Plan(name="paper", distill_epochs=3, distill_repeat=1),
     "tiny": Plan(
         name="tiny", fractions=(0.5, 1.0), data_fractions=(0.25, 1.0), pool_size=2,
         test_robots={"quadruped": [8, 20], "hexapod": [8, 20], "humanoid": [12, 31]},
@@ -250,6 +251,11 @@ PLANS: dict[str, Plan] = {
         ood_scales=(0.6, 0.1, 0.001),
     ),
 }
+"""`paper` is the paper's study (Table 3 experts on every training robot, 600 x 4,096 demonstration
+steps each, curves C1-C8 and OOD). Its students make 3 passes over their data: the released
+code's "80 epochs" each see one 128-env window per file, about 2.5 passes in all (about 5e9
+samples: one week on one H100, Sec. 4.1), while an epoch here is a whole pass, so 80 of ours
+would be about 30x the paper's distillation (`genbot study paper --estimate`)."""
 
 
 def load_plan(source: str) -> Plan | CountPlan:

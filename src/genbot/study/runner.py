@@ -15,7 +15,7 @@ from typing import Callable
 from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES
 from genbot.io import atomic_write_json, read_json
-from genbot.study.layout import StudyLayout
+from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import Plan
 
 
@@ -36,7 +36,7 @@ class EvalJob:
     @property
     def key(self) -> str:
         suffix = "" if self.knee_scale is None else f"__knee{self.knee_scale:g}"
-        return f"{self.student.name}__{self.robot.replace('/', '_')}{suffix}"
+        return f"{self.student.name}__{slug(self.robot)}{suffix}"
 
 
 def students(plan: Plan) -> dict[str, Student]:

@@ -67,10 +67,9 @@ def sha256(path: Path) -> str:
 
 
 def expert_id(robot: str) -> str:
-    from genbot.generate.variants import parse_id
+    from genbot.generate.variants import RobotId
 
-    v = parse_id(robot)
-    return f"expert/{v.robot_class}/{v.index:04d}"
+    return f"expert/{RobotId.parse(robot)}"
 
 
 def _read_entry(folder: Path, entry_id: str) -> Entry:
