@@ -12,6 +12,8 @@ from genbot.study.campaign import CurveStudent, design, draw_subsets
 from genbot.study.campaign_report import bootstrap, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
+from conftest import ROBOTS
+
 MINI = {
     "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
     "expert_iterations": 2, "expert_envs": 32, "expert_eval_envs": 8, "collect_steps": 40, "collect_envs": 16,
@@ -60,7 +62,9 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "zoo/expert/quadruped/0011/entry.json").is_file() and not (tmp_path / "zoo/expert/quadruped/0179").exists()
     assert "1 experts in the zoo" in r.stdout
-    r = genbot("study", "plan.json", *common, "--out", "report", cwd=tmp_path)
+    go2 = ROBOTS / "unitree_go2.urdf"
+    transfer = ("--transfer", str(go2)) if go2.is_file() else ()  # a third-party robot file, in ../shared when present
+    r = genbot("study", "plan.json", *common, "--out", "report", *transfer, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "report/results.json").read_text())
     assert summary["gate"] == {"threshold": -100, "trained": 2, "passed": 2, "pass_rate": 1.0}
@@ -77,12 +81,14 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert "Verdict: inconclusive" in report
     clips = summary["clips"]
     assert [c["label"] for c in clips][:2] == ["best", "worst"] and all((tmp_path / "report" / c["file"]).is_file() for c in clips)
+    if transfer:
+        assert clips[-1]["label"].startswith("transfer") and clips[-1]["robot"] == "unitree_go2.urdf" and clips[-1]["file"].endswith(".gif")
     assert all(f"]({c['file']})" in report for c in clips)
     r = genbot("zoo", "verify", "--zoo", "zoo", cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.count(" ok") >= 6, r.stdout
 
     # A fresh clone with the zoo: no training, no evaluation, the same figures.
-    r = genbot("study", "plan.json", "--zoo", "zoo", "--work", "fresh", "--out", "again", "--from-zoo", cwd=tmp_path)
+    r = genbot("study", "plan.json", "--zoo", "zoo", "--work", "fresh", "--out", "again", "--from-zoo", *transfer, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     again = json.loads((tmp_path / "again/results.json").read_text())
     assert not (tmp_path / "fresh").exists()

@@ -445,8 +445,8 @@ def cmd_study(args: argparse.Namespace) -> None:
         return _estimate(plan, args)
     if isinstance(plan, CountPlan):
         return _count_study(plan, args, console)
-    if args.from_zoo or args.max_experts is not None or args.experts_only:
-        raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts and --experts-only are for count plans (cpu-quadruped)")
+    if args.from_zoo or args.max_experts is not None or args.experts_only or args.transfer:
+        raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts, --experts-only and --transfer are for count plans (cpu-quadruped)")
     out = args.out or Path("runs/study")
     summary = run_study(plan, out, executor=args.executor, workers=args.workers, log=console.print)
     for point in summary["points"]:
@@ -475,8 +475,12 @@ def _count_study(plan, args: argparse.Namespace, console) -> None:
 
     out = output_dir(args.out or Path("results") / plan.name, "--out")
     work = output_dir(args.work or Path("runs") / plan.name, "--work")
+    for file in args.transfer or ():
+        if not Path(file).is_file():
+            raise GenbotError(f"--transfer {file}: no such robot file (expected a URDF or MJCF)")
     summary = run_campaign(plan, out, check_root(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
-                           experts_only=args.experts_only, executor=args.executor, workers=args.workers, log=console.print)
+                           experts_only=args.experts_only, executor=args.executor, workers=args.workers, log=console.print,
+                           transfer_robots=tuple(Path(f) for f in args.transfer or ()))
     if args.experts_only:
         return
     for point in summary["points"]:
@@ -826,6 +830,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
     q.add_argument("--max-experts", type=COUNT, help="train at most N missing experts this time (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
+    q.add_argument("--transfer", action="append", metavar="ROBOT_FILE",
+                   help="a URDF/MJCF the largest student is evaluated on zero-shot and filmed for the report (repeatable)")
     q = p.add_argument_group("cost, before anything runs")
     q.add_argument("--estimate", action="store_true", help="print GPU-hours per stage and the wall clock on --gpus GPUs; run nothing")
     q.add_argument("--gpus", type=POSITIVE, default=1, help="GPUs the estimate spreads the work over")

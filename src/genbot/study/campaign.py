@@ -221,9 +221,18 @@ CLIP_STEPS = 160  # 3.2 s of control, every 4th step kept: a 40-frame GIF of abo
 CLIP_COMMAND = (0.5, 0.0, 0.0)  # vx, vy, yaw rate
 
 
-def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Entry], out: Path) -> list[dict[str, Any]]:
-    """GIFs of the largest student (seed 0) on its best and worst test robot and on the Go2-like
-    quadruped/8 where it is a test robot, each captioned with its return; kept when present."""
+TRANSFER_SPEED = 0.8
+"""The cap on each velocity command for a transfer robot (the paper's for the Go2, Sec. 4.4)."""
+
+
+def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Entry], out: Path,
+          transfer_robots: tuple[Path, ...] = (), from_zoo: bool = False) -> list[dict[str, Any]]:
+    """GIFs of the largest student (seed 0) on its best and worst test robot, on the Go2-like
+    quadruped/8 where it is a test robot and on each transfer robot (a URDF/MJCF it never saw,
+    evaluated zero-shot under the protocol with commands capped at TRANSFER_SPEED), each captioned
+    with its return; kept when present. A transfer evaluation is kept beside its clip, so
+    `--from-zoo` reuses it and never evaluates."""
+    from genbot.deploy.transfer import transfer
     from genbot.experts.play import play
     from genbot.generate.importer import import_robot
     from genbot.policy.student import URMAPolicy
@@ -236,14 +245,25 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
         return []
     test = entries[name].data["evaluation"]["test"]
     ranked = sorted(test, key=lambda r: test[r]["mean_return"])
-    picks = [("best", ranked[-1]), ("worst", ranked[0])]
+    picks = [("best", ranked[-1], test[ranked[-1]]["mean_return"]), ("worst", ranked[0], test[ranked[0]]["mean_return"])]
     reference = f"{plan.robot_class}/0008"
     if reference in test and reference not in (ranked[0], ranked[-1]):
-        picks.append(("the Go2-like reference", reference))
+        picks.append(("the Go2-like reference", reference, test[reference]["mean_return"]))
     policy = None
+    for file in transfer_robots:
+        record = out / "clips" / f"{name}_transfer_{Path(file).stem}.json"
+        if not record.is_file():
+            if from_zoo:
+                continue
+            policy = policy or URMAPolicy(entries[name].weights)
+            r = transfer(policy, import_robot(str(file)), Path(file).name, max_speed=TRANSFER_SPEED, num_envs=plan.eval_envs,
+                         seed=plan.seed + 1)
+            atomic_write_json(record, {"robot": Path(file).name, "max_speed": TRANSFER_SPEED, **_record(r)})
+        picks.append((f"transfer, zero-shot (commands capped at {TRANSFER_SPEED:g} m/s)", str(file), read_json(record)["mean_return"]))
     made = []
-    for label, robot in picks:
-        path = out / "clips" / f"{name}_{slug(robot)}.gif"
+    for label, robot, mean_return in picks:
+        named = Path(robot).stem if label.startswith("transfer") else slug(robot)
+        path = out / "clips" / f"{name}_{'transfer_' if label.startswith('transfer') else ''}{named}.gif"
         if not path.is_file():
             policy = policy or URMAPolicy(entries[name].weights)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -252,8 +272,8 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
                      height=240, every=4)
             except Exception as e:  # no offscreen GL here: the report is written without its clips, and says why
                 return [{"error": f"clips not rendered ({type(e).__name__}: {str(e).splitlines()[0][:160]})"}]
-        made.append({"label": label, "robot": robot, "student": entries[name].id, "mean_return": test[robot]["mean_return"],
-                     "file": f"clips/{path.name}"})
+        made.append({"label": label, "robot": Path(robot).name if label.startswith("transfer") else robot, "student": entries[name].id,
+                     "mean_return": mean_return, "file": f"clips/{path.name}"})
     return made
 
 
@@ -272,10 +292,11 @@ class _Commanded:
 def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
                  max_experts: int | None = None, experts_only: bool = False, executor: str = "local", workers: int = 1,
                  log: Callable[[str], None] = print, student_root: Path | None = None,
-                 max_pool: int | None = None) -> dict[str, Any]:
+                 max_pool: int | None = None, transfer_robots: tuple[Path, ...] = ()) -> dict[str, Any]:
     """`student_root` keeps students and the baseline apart from the experts' zoo (the main job
     reads the repository's zoo and writes into its own folder); `max_pool` caps the passed experts
-    the curve uses, and the counts with them."""
+    the curve uses, and the counts with them; `transfer_robots` (URDF/MJCF files) get a zero-shot
+    evaluation and a clip of the largest student in the report."""
     from genbot.study.campaign_report import write_outputs
 
     root = Path(root or store.default_root())
@@ -309,4 +330,4 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
     return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo),
-                         lambda summary: clips(plan, summary, entries, out))
+                         lambda summary: clips(plan, summary, entries, out, transfer_robots, from_zoo))

@@ -215,7 +215,7 @@ def markdown(summary: dict[str, Any]) -> str:
     if summary.get("clips") and "error" in summary["clips"][0]:
         lines += ["", f"Clips: {summary['clips'][0]['error']}."]
     elif summary.get("clips"):
-        lines += ["", "## The largest student on its best and worst test robots (commanded 0.5 m/s forward, no randomisation)"]
+        lines += ["", "## The largest student on its best and worst test robots, and on robots it never saw (commanded 0.5 m/s forward, no randomisation)"]
         for c in summary["clips"]:
             lines += ["", f"![{c['robot']}]({c['file']})", "",
                       f"{c['label']}: **{c['robot']}**, {c['mean_return']:.2f} of 60 under the protocol (`{c['student']}`)"]
