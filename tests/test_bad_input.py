@@ -37,6 +37,17 @@ CASES = [
     (("experts", "--robots", "quadruped:train", "--gpus-per-task", "-0.5"), "--gpus-per-task"),
     (("study", "tiny", "--workers", "0"), "--workers"),
     (("study", "cpu-quadruped", "--max-experts", "-1"), "--max-experts"),
+    # resources (issue 27): a device, an executor or a GPU request this machine cannot serve, before any work
+    (("evaluate", "afile", "quadruped/8", "--backend", "warp", "--device", "cuda:0"), "no CUDA device"),
+    (("evaluate", "afile", "quadruped/8", "--executor", "ray", "--device", "cuda:1"), "use cuda"),
+    (("evaluate", "afile", "quadruped/8", "--executor", "ray", "--backend", "warp"), "--gpus-per-task > 0"),
+    (("collect", "afile", "--backend", "cpu", "--device", "cuda:0"), "cpu backend"),
+    (("distill", "--data", "adir", "--device", "tpu"), "expected cpu or cuda"),
+    (("distill", "--data", "adir", "--executor", "ray", "--gpus-per-task", "1"), "this machine has 0 CUDA device(s)"),
+    (("experts", "--robots", "quadruped/8", "--device", "cuda:0"), "cpu backend"),
+    (("study", "tiny", "--device", "cuda:0"), "resources.experts: --device cuda:0"),
+    (("study", "paper"), "resources.experts: --gpus-per-task 0.25: this machine has 0 CUDA device(s)"),
+    (("pipeline", "--executor", "slurm"), "invalid choice"),
     (("distill-online", "afile", "--rounds", "0"), "--rounds"),
     (("distill-online", "afile", "--passes", "-1"), "--passes"),
     (("distill-online", "afile", "--eval-every", "0"), "--eval-every"),
@@ -144,13 +155,20 @@ STUDY_PLANS = [
     ('{"test_robots": {"quadruped": [999]}}', "0..331"), ('{"expert_preset": "huge"}', "expert_preset"),
     ('{"expert_preset": "gpu"}', "no CUDA device"),
     ('{"collect_envs": 0}', "collect_envs"), ('[1, 2]', "JSON object"), ('{"bogus": 1}', "unknown field"),
+    ('{"resources": []}', "resources: expected an object"), ('{"resources": {"gpus": {}}}', "resources.gpus: no such field"),
+    ('{"resources": {"experts": {"gpu": 1}}}', "resources.experts.gpu: no such field"),
+    ('{"resources": {"experts": {"workers": "two"}}}', "resources.experts.workers: expected an integer"),
+    ('{"resources": {"experts": {"workers": 0}}}', "workers >= 1"),
+    ('{"resources": {"distill": {"device": "cuda:0"}}}', "resources.distill: --device cuda:0: no CUDA device"),
+    ('{"resources": {"experts": {"executor": "slurm"}}}', "--executor slurm"),
+    ('{"resources": {"experts": {"executor": "ray", "device": "cuda"}}}', "--gpus-per-task > 0"),
 ]
 MINI_COUNT_PLAN = {
     "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
 }
 COUNT_PLANS = [
     ({"train": [8]}, "train split"), ({"test": [11]}, "test split"), ({"counts": [0]}, "counts"), ({"counts": [99]}, "counts"),
-    ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct"),
+    ({"resources": {"collect": {"backend": "gpu"}}}, "--backend gpu"), ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct"),
 ]
 
 

@@ -4,6 +4,7 @@ evaluations, and a report rebuilt from the zoo alone."""
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -38,7 +39,8 @@ def test_subsets_are_disjoint_blocks_that_stay_fixed_as_the_zoo_grows():
                                                               "n06-s0", "n06-s1", "n06-s2", "n12-s0"]
     c8 = [s for s in students if s.curve == "C8"]
     assert [(s.count, s.data_fraction) for s in c8] == [(3, 1 / 3), (6, 1 / 6)] and c8[0].robots == tuple(pool[:3])
-    assert CurveStudent("C2", 1, 0, ("a",)).key != CurveStudent("C2", 1, 0, ("b",)).key
+    a, b = CurveStudent("C2", 1, 0, ("a",)), CurveStudent("C2", 1, 0, ("b",))
+    assert a.key(plan) != b.key(plan) and a.key(plan) != a.key(replace(plan, distill_epochs=9))  # robots and schedule
 
 
 def test_the_fit_sees_a_rising_curve_and_a_flat_one():

@@ -15,6 +15,7 @@ from genbot.errors import GenbotError
 from genbot.experts.config import expert_config
 from genbot.experts.evaluate import evaluate
 from genbot.experts.fanout import run_experts
+from genbot.resources import StageResources
 from genbot.experts.policy import ExpertPolicy, NominalPosePolicy
 from genbot.experts.train import load_checkpoint, make_runner, train_expert
 from genbot.generate.importer import import_robot
@@ -198,25 +199,18 @@ def test_validate_rejects_truncated_foreign_and_partial_files(tmp_path, robot, r
 
 def test_local_executor_trains_two_robots_then_skips_them(tmp_path):
     ids = ["quadruped/0008", "hexapod/0008"]
-    rows = run_experts(ids, tmp_path, "cpu", "local", workers=2, iterations=2, overrides=TINY)
+    rows = run_experts(ids, tmp_path, "cpu", StageResources(workers=2), iterations=2, overrides=TINY)
     assert [r["status"] for r in rows] == ["trained", "trained"], rows
     assert (tmp_path / "hexapod" / "0008" / "metrics.json").is_file()
-    rows = run_experts(ids, tmp_path, "cpu", "local", workers=2, iterations=2, overrides=TINY)
+    rows = run_experts(ids, tmp_path, "cpu", StageResources(workers=2), iterations=2, overrides=TINY)
     assert [r["status"] for r in rows] == ["skipped (done)"] * 2
 
 
 def test_a_failing_robot_does_not_stop_the_others(tmp_path):
     (tmp_path / "quadruped" / "0000").mkdir(parents=True)
     (tmp_path / "quadruped" / "0000" / "latest.pt").write_text("not a checkpoint")  # resume will fail
-    rows = run_experts(["quadruped/0000", "quadruped/0001"], tmp_path, "cpu", "local", workers=1, iterations=1, overrides=TINY)
+    rows = run_experts(["quadruped/0000", "quadruped/0001"], tmp_path, "cpu", iterations=1, overrides=TINY)
     assert rows[0]["status"].startswith("failed") and rows[1]["status"] == "trained"
-
-
-@pytest.mark.slow
-def test_ray_executor_on_a_local_two_cpu_instance(tmp_path):
-    pytest.importorskip("ray")
-    rows = run_experts(["quadruped/0008"], tmp_path, "cpu", "ray", iterations=1, overrides=TINY, num_cpus=2)
-    assert rows[0]["status"] == "trained", rows
 
 
 def test_play_writes_a_video(run, robot, tmp_path):

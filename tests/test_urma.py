@@ -1,7 +1,5 @@
 """URMA: exact size, masking, distillation on real collected data, ONNX, DDP."""
 
-import subprocess
-import sys
 
 import h5py
 import numpy as np
@@ -18,6 +16,7 @@ from genbot.experts.config import expert_config
 from genbot.experts.policy import ExpertPolicy
 from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
+from genbot.io import read_jsonl
 from genbot.policy.urma import URMA, pad_batch, parameter_count
 from genbot.policy.config import URMAConfig
 
@@ -176,10 +175,14 @@ def test_urma_student_runs_in_the_evaluation_protocol(demos, tmp_path):
 
 
 @pytest.mark.slow
-def test_ddp_on_two_cpu_processes(demos, tmp_path):
-    data = demos[0].parent
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533", "-m", "genbot.cli",
-           "distill", "--data", str(data), "--out", str(tmp_path / "ddp"), "--epochs", "1", "--batch-size", "16", "--buffer-slices", "4", "--repeat", "1"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_a_study_student_trains_as_ddp_on_two_cpu_processes(demos, tmp_path):
+    """The study's distillation task with nproc 2: one torchrun job (gloo), rank 0 writing the
+    student, a rerun skipping it."""
+    from genbot.study.jobs import DistillTask, distill_task
+
+    cfg = DistillConfig(epochs=1, batch_size=16, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1, val_steps=10, model=SMALL)
+    task = DistillTask(tuple(str(d) for d in demos), str(tmp_path / "ddp"), cfg, nproc=2)
+    assert distill_task(task)["status"] == "distilled (DDP, 2 processes)"
     assert (tmp_path / "ddp" / "best.pt").is_file()
+    assert len(read_jsonl(tmp_path / "ddp" / "progress.jsonl")) > 0
+    assert distill_task(task)["status"] == "skipped (done)"

@@ -12,9 +12,9 @@ import sys
 # (benchmarks/contention.py). Set before torch loads its OpenMP runtime; a user's own value wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (play, gallery, a study's clips) on headless machines
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from genbot.data.config import CollectConfig
 from genbot.distill.config import DaggerConfig, DistillConfig
@@ -23,6 +23,7 @@ from genbot.experts.config import PRECISIONS
 from genbot.experts.protocol import EvalProtocol
 from genbot.generate.tables import CLASSES
 from genbot.policy.config import URMA_PRESETS
+from genbot.resources import BACKENDS, EXECUTORS, Resources, StageResources
 
 
 def _int_type(low: int) -> Callable[[str], int]:
@@ -286,9 +287,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from genbot.experts.evaluate import evaluate
     from genbot.io import atomic_write_json
 
-    policy = _policy(args.policy, args.device)
+    res = _stage_resources(args).resolved()
+    policy = _policy(args.policy, res.device)
     env_config = _policy_env(policy, args.set)
-    runs = [evaluate(policy, _robot(r, args), r, num_envs=args.envs, backend=args.backend, device=args.device, seed=args.seed,
+    runs = [evaluate(policy, _robot(r, args), r, num_envs=args.envs, backend=res.backend, device=res.device, seed=args.seed,
                      env_config=env_config) for r in args.robots]
     results = [r.summary() for r in runs]
     table = Table(title=f"evaluation of {args.policy} (curriculum 1, {args.envs} envs, up to 1000 steps)")
@@ -306,14 +308,15 @@ def cmd_collect(args: argparse.Namespace) -> None:
     from genbot.data.config import CollectConfig
     from genbot.data.demos import bytes_per_sample, collect, validate
 
-    policy = _policy(args.expert, args.device)
+    res = _stage_resources(args).resolved()
+    policy = _policy(args.expert, res.device)
     source = args.robot or policy.robot
     if not source:
         raise GenbotError(f"--robot: {args.expert} does not name its robot; pass --robot")
     robot = _robot(source, args)
     out = args.out or Path("runs") / "demos" / f"{_slug(source)}.h5"
     cfg = CollectConfig(steps=args.steps, num_envs=args.envs, float16=args.float16, compression=args.compression,
-                        backend=args.backend, device=args.device)
+                        backend=res.backend, device=res.device)
     console = _console()
     with _progress(console, "collect") as progress:
         task = progress.add_task("steps", total=args.steps, status="")
@@ -339,13 +342,11 @@ def cmd_experts(args: argparse.Namespace) -> None:
 
     ids = [r.id for r in select(args.robots)]
     console = _console()
-    console.print(f"{len(ids)} robots, executor {args.executor}, preset {args.preset} -> {args.out}")
+    console.print(f"{len(ids)} robots, executor {args.executor or 'local'}, preset {args.preset} -> {args.out}")
     with _progress(console, "experts") as progress:
         task = progress.add_task("robots", total=len(ids), status="")
         rows = run_experts(
-            ids, args.out, args.preset, args.executor, workers=args.workers, iterations=args.iterations,
-            num_envs=args.envs, backend=args.backend, device=args.device, address=args.address,
-            gpus_per_task=args.gpus_per_task, retries=args.retries,
+            ids, args.out, args.preset, _stage_resources(args), iterations=args.iterations, num_envs=args.envs,
             on_done=lambda row: progress.update(task, advance=1, status=f"{row['robot']}: {row['status']}"),
         )
     table = Table(title="experts")
@@ -396,7 +397,7 @@ def cmd_distill(args: argparse.Namespace) -> None:
     console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
     with _progress(console, "distill") as progress:
         task = progress.add_task("updates", total=None, status="")
-        metrics = distill(files, args.out, cfg, device=args.device, resume=args.resume,
+        metrics = distill(files, args.out, cfg, device=_stage_resources(args).resolved().device, resume=args.resume,
                           on_step=lambda row: progress.update(task, completed=row["step"], status=f"epoch {row['epoch']} loss {row['loss']:.4f}"))
     best = metrics["best_val_loss"]  # None on the ranks of a DDP run that do not validate
     console.print(f"best validation loss {'-' if best is None else f'{best:.5f}'}; checkpoints in {args.out}")
@@ -448,7 +449,7 @@ def cmd_study(args: argparse.Namespace) -> None:
     if args.from_zoo or args.max_experts is not None or args.experts_only or args.transfer:
         raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts, --experts-only and --transfer are for count plans (cpu-quadruped)")
     out = args.out or Path("runs/study")
-    summary = run_study(plan, out, executor=args.executor, workers=args.workers, log=console.print)
+    summary = run_study(plan, out, plan.resources.override(**_cli_resources(args)), log=console.print)
     for point in summary["points"]:
         console.print(f"  {point['curve']:3s} x={point['x']:<6g} return {point['mean_return']:.2f} +- {point['std_return']:.2f}")
     console.print(f"figure {out / 'scaling.png'}, report {out / 'report.md'}, points {out / 'points.csv'}")
@@ -479,7 +480,7 @@ def _count_study(plan, args: argparse.Namespace, console) -> None:
         if not Path(file).is_file():
             raise GenbotError(f"--transfer {file}: no such robot file (expected a URDF or MJCF)")
     summary = run_campaign(plan, out, check_root(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
-                           experts_only=args.experts_only, executor=args.executor, workers=args.workers, log=console.print,
+                           experts_only=args.experts_only, resources=plan.resources.override(**_cli_resources(args)), log=console.print,
                            transfer_robots=tuple(Path(f) for f in args.transfer or ()))
     if args.experts_only:
         return
@@ -581,8 +582,8 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
         raise GenbotError(f"--plan {args.plan}: the main job takes a count plan (pipeline, cpu-quadruped or a JSON file with counts)")
     root = check_root(args.zoo, must_exist=True)
     console.print(f"[bold]GenBot pipeline[/]: a student distilled from up to {PIPELINE_ROBOTS} pretrained experts of {root} -> {out}")
-    summary = run_campaign(plan, out / "study", root, out / "work", max_experts=0, log=console.print, student_root=out / "zoo",
-                           max_pool=PIPELINE_ROBOTS)
+    summary = run_campaign(plan, out / "study", root, out / "work", max_experts=0, resources=plan.resources.override(**_cli_resources(args)),
+                           log=console.print, student_root=out / "zoo", max_pool=PIPELINE_ROBOTS)
     if not summary["students"]:
         raise GenbotError(f"--zoo {root}: no expert of the plan's draw at or above the gate {plan.gate:g} "
                           "(`genbot study cpu-quadruped --max-experts 1` trains one, about an hour on 2 cores)")
@@ -689,14 +690,36 @@ def _add_robot_file_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-torque", type=POSITIVE_FLOAT, help="torque limit for MJCF joints with no actuator or force range (N m)")
 
 
-def _add_sim_args(p: argparse.ArgumentParser, envs_default: int | None, preset_backend: bool = False) -> None:
-    if preset_backend:
-        p.add_argument("--backend", choices=("cpu", "warp"), help="physics backend (default: the preset's)")
-        p.add_argument("--device", help="torch/warp device, e.g. cuda:0 (default: cuda:0 for warp, else cpu)")
-    else:
-        p.add_argument("--backend", default="cpu", choices=("cpu", "warp"))
-        p.add_argument("--device", default="cpu", help="torch/warp device, e.g. cuda:0")
-    p.add_argument("--envs", type=POSITIVE, default=envs_default, help="parallel envs")
+def _add_resource_args(p: argparse.ArgumentParser, backend: bool = True, envs_default: int | None = None) -> None:
+    """Where a command's work runs (`genbot.resources`): unset options leave the plan's or the
+    defaults (this process, the CPU)."""
+    g = p.add_argument_group("where it runs")
+    if backend:
+        g.add_argument("--backend", choices=BACKENDS, help="physics backend (default: the preset's, else cpu)")
+    g.add_argument("--device", help="cpu or cuda[:N] (default: cuda:0 for warp or a GPU request, else cpu)")
+    g.add_argument("--executor", choices=EXECUTORS, help="local (this machine) or ray (default: local)")
+    g.add_argument("--address", help="Ray cluster address (default: start Ray on this machine)")
+    g.add_argument("--workers", type=POSITIVE, help="local executor: tasks in parallel (default: 1)")
+    g.add_argument("--gpus-per-task", type=NONNEGATIVE_FLOAT, help="Ray: the GPU fraction each task asks for (default: 0)")
+    g.add_argument("--retries", type=COUNT, help="Ray: reruns of a task whose worker died (default: 2)")
+    if envs_default is not None:
+        g.add_argument("--envs", type=POSITIVE, default=envs_default, help="parallel envs")
+
+
+def _cli_resources(args: argparse.Namespace) -> dict[str, Any]:
+    """The resource options the user gave (None where not), as StageResources fields."""
+    return {"backend": getattr(args, "backend", None), "device": args.device, "executor": args.executor, "address": args.address,
+            "workers": args.workers, "gpus": args.gpus_per_task, "retries": args.retries}
+
+
+def _stage_resources(args: argparse.Namespace) -> StageResources:
+    return replace(StageResources(), **{k: v for k, v in _cli_resources(args).items() if v is not None})
+
+
+def _add_sim_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=BACKENDS, help="physics backend (default: the preset's)")
+    p.add_argument("--device", help="torch/warp device, e.g. cuda:0 (default: cuda:0 for warp, else cpu)")
+    p.add_argument("--envs", type=POSITIVE, help="parallel envs (default: the preset's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -741,7 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="a config field, e.g. env.randomization.action_delay_chance=0.1 or expert.learning_rate=5e-4 (repeatable)")
     p.add_argument("--precision", choices=PRECISIONS,
                    help="precision of the PPO update and the rollout's network passes (default: the preset's; auto = bf16 where the hardware has it natively)")
-    _add_sim_args(p, None, preset_backend=True)
+    _add_sim_args(p)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_train_expert)
 
@@ -751,7 +774,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, help="write the results here")
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the policy's run config, e.g. env.randomization.push_probability=0 (repeatable)")
     p.add_argument("--seed", type=COUNT, default=EvalProtocol.seed)
-    _add_sim_args(p, EvalProtocol.num_envs)
+    _add_resource_args(p, envs_default=EvalProtocol.num_envs)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_evaluate)
 
@@ -764,7 +787,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("gzip", "lzf"))
     p.add_argument("--overwrite", action="store_true", help="replace an existing file recorded with other settings")
     p.add_argument("--set", action="append", metavar="PATH=JSON", help="an env field on top of the expert's run config (repeatable)")
-    _add_sim_args(p, CollectConfig.num_envs)
+    _add_resource_args(p, envs_default=CollectConfig.num_envs)
     _add_robot_file_args(p)
     p.set_defaults(func=cmd_collect)
 
@@ -777,12 +800,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/experts"))
     p.add_argument("--preset", default="cpu")
     p.add_argument("--iterations", type=COUNT)
-    p.add_argument("--executor", default="local", choices=("local", "ray"))
-    p.add_argument("--workers", type=POSITIVE, default=1, help="local executor: parallel robots")
-    p.add_argument("--address", help="Ray cluster address (default: start Ray locally)")
-    p.add_argument("--gpus-per-task", type=NONNEGATIVE_FLOAT, default=0.0)
-    p.add_argument("--retries", type=COUNT, default=2)
-    _add_sim_args(p, None, preset_backend=True)
+    _add_resource_args(p)
+    p.add_argument("--envs", type=POSITIVE, help="parallel envs (default: the preset's)")
     p.set_defaults(func=cmd_experts)
 
     p = sub.add_parser("distill", help="distill demonstrations into one URMA policy")
@@ -797,7 +816,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DistillConfig.learning_rate)
     p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=DistillConfig.weight_decay)
     p.add_argument("--resume", action="store_true")
-    p.add_argument("--device", default="cpu")
+    _add_resource_args(p, backend=False)
     p.set_defaults(func=cmd_distill)
 
     p = sub.add_parser("distill-online", help="distil experts into one URMA by DAgger (the student drives, experts label)")
@@ -822,8 +841,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("study", help="run a scaling-study plan end to end (resumable)")
     p.add_argument("plan", help="paper, tiny, cpu-quadruped, or a plan JSON file")
     p.add_argument("--out", type=Path, help="report folder (default: runs/study; count plans: results/PLAN)")
-    p.add_argument("--executor", default="local", choices=("local", "ray"))
-    p.add_argument("--workers", type=POSITIVE, default=1)
+    _add_resource_args(p)
     q = p.add_argument_group("count plans (cpu-quadruped): built up on a zoo")
     q.add_argument("--zoo", type=Path, help="zoo folder the experts and students are read from and added to (default: $GENBOT_ZOO or the repository's zoo/)")
     q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
@@ -887,6 +905,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/pipeline"))
     p.add_argument("--zoo", type=Path, help="zoo with the pretrained experts (default: $GENBOT_ZOO or the repository's zoo/)")
     p.add_argument("--plan", default="pipeline", help="the count plan whose schedule and test robots it uses")
+    _add_resource_args(p)
     p.set_defaults(func=cmd_pipeline)
 
     p = sub.add_parser("zoo", help="the model zoo: pretrained experts and students kept in the repository")
@@ -939,12 +958,15 @@ OUTPUT_FOLDERS = ("out", "work")
 checks its own, and `stats OUT` reads one)."""
 
 
+SHIPPABLE = ("evaluate", "collect", "distill")
+"""Commands that `--executor ray` runs as one Ray task (on a cluster's GPU node, say)."""
+
+
 def _check_outputs(args: argparse.Namespace) -> None:
-    from genbot.host import check_device
     from genbot.io import output_dir, output_file
 
-    if getattr(args, "backend", None) and getattr(args, "device", None):
-        check_device(args.backend, args.device)
+    if args.command in SHIPPABLE:
+        _stage_resources(args).check(steps_envs=args.command != "distill")
 
     for name in OUTPUT_FILES:
         value = getattr(args, name, None)
@@ -956,11 +978,43 @@ def _check_outputs(args: argparse.Namespace) -> None:
             (output_file if args.command == "collect" else output_dir)(value, f"--{name}")
 
 
+@dataclass(frozen=True)
+class RemoteCommand:
+    cwd: str
+    argv: tuple[str, ...]
+
+
+def run_remote(command: RemoteCommand) -> dict[str, Any]:
+    """A command run in a Ray worker, in the caller's folder, with its output kept for the caller."""
+    import contextlib
+    import io
+
+    os.chdir(command.cwd)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([*command.argv, "--executor", "local"])
+    return {"status": "done" if code == 0 else f"failed: exit {code}", "code": code, "stdout": out.getvalue(), "stderr": err.getvalue()}
+
+
+def _on_ray(args: argparse.Namespace, argv: list[str]) -> int:
+    from genbot.tasks import run_tasks
+
+    row = run_tasks(run_remote, [RemoteCommand(os.getcwd(), tuple(argv))], _stage_resources(args), lambda c: {})[0]
+    print(row.get("stdout", ""), end="")
+    print(row.get("stderr", ""), end="", file=sys.stderr)
+    if "code" not in row:  # the task never ran to an exit code (its worker died, retries spent)
+        raise GenbotError(f"--executor ray: the {args.command} task {row['status']}")
+    return row["code"]
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], None] = args.func
     try:
         _check_outputs(args)
+        if args.command in SHIPPABLE and args.executor == "ray":
+            return _on_ray(args, argv)
         func(args)
     except GenbotError as e:
         print(f"genbot: error: {e}", file=sys.stderr)

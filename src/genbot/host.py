@@ -11,6 +11,8 @@ import platform
 import subprocess
 from pathlib import Path
 
+from genbot.errors import GenbotError
+
 
 def native_bf16(device: str) -> bool:
     """Whether `device` multiplies bfloat16 matrices natively (CPU AMX tiles, or a CUDA GPU with bf16);
@@ -66,11 +68,10 @@ def die_with_parent() -> None:
         os._exit(1)
 
 
-def check_device(backend: str, device: str) -> None:
-    """One error line, before any work, for a device this machine does not have."""
-    from genbot.errors import GenbotError
-
-    if backend not in ("cpu", "warp"):
+def check_device(backend: str | None, device: str) -> None:
+    """One error line, before any work, for a device this machine does not have (`backend` None: a
+    stage that steps no physics, such as distillation)."""
+    if backend not in (None, "cpu", "warp"):
         raise GenbotError(f"--backend {backend}: expected cpu or warp")
     if device == "cpu":
         return

@@ -18,7 +18,7 @@ from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable
 
-from genbot.generate.variants import RobotId
+from genbot.generate.variants import RobotId, parse_id
 from genbot.host import die_with_parent
 from genbot.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 
@@ -27,8 +27,6 @@ COLUMNS = 12
 
 
 def _facts(robot_id: str, robot) -> dict[str, Any]:
-    from genbot.generate.variants import parse_id
-
     v, m = parse_id(robot_id), robot.measurements
     return {"id": v.id, "class": v.robot_class, "knees": v.knees, "knee_limit": v.joint_limit.name, "geometry": v.geometry.name,
             "joints": robot.description.num_joints, "size_m": [round(float(x), 3) for x in m.dimensions],

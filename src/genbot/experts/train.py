@@ -229,6 +229,7 @@ def train_expert(
     metrics = {
         "robot": robot_source or desc.name,
         "iterations": it + 1,
+        "resumed_at": start,
         "env_steps": (it + 1) * steps_per_iter,
         "wall_seconds": time.monotonic() - began,
         "final_train_return": returns[-1] if returns else None,

@@ -24,7 +24,7 @@ from genbot.errors import GenbotError
 from genbot.generate import splits
 from genbot.generate.robot import SCHEMA_VERSION, build_robot, hold_nominal
 from genbot.generate.tables import CLASSES
-from genbot.generate.variants import RobotId, Variant, all_variants, enumerate_class
+from genbot.generate.variants import RobotId, Variant, all_variants, enumerate_class, parse_id
 from genbot.host import die_with_parent
 from genbot.io import atomic_dir, atomic_write_json, output_dir, read_json
 
@@ -120,8 +120,6 @@ class GenerationReport:
 
 def select_variants(classes: Iterable[str] | None = None, ids: Iterable[str] | None = None) -> list[Variant]:
     if ids:
-        from genbot.generate.variants import parse_id
-
         return [parse_id(i) for i in ids]
     wanted = set(classes or CLASSES)
     unknown = wanted - set(CLASSES)

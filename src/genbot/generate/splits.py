@@ -15,7 +15,7 @@ import numpy as np
 
 from genbot.errors import GenbotError
 from genbot.generate.tables import CLASSES
-from genbot.generate.variants import RobotId, class_size
+from genbot.generate.variants import RobotId, class_size, parse_id
 
 _SHARED_TEST = (
     0, 7, 8, 20, 31, 32, 37, 41, 46, 47, 48, 50, 51, 55, 71, 72, 75, 97, 104, 111, 113, 122, 124, 128,
@@ -70,8 +70,6 @@ def select(spec: str, seed: int = DEFAULT_SEED) -> list[RobotId]:
     FRACTION (train only) picks the nested training subset. Examples: `quadruped:train`,
     `all:train@0.2`, `humanoid/12,quadruped/8`.
     """
-    from genbot.generate.variants import parse_id
-
     chosen: set[tuple[str, int]] = set()
     for term in (t.strip() for t in spec.split(",")):
         if "/" in term:

@@ -15,6 +15,7 @@ import torch
 
 from genbot import spec
 from genbot.errors import GenbotError
+from genbot.experts.policy import ACTOR_FORMAT, ExpertPolicy
 from genbot.io import atomic_write_bytes, read_safetensors, read_torch
 from genbot.policy.urma import URMA
 from genbot.policy.config import URMAConfig
@@ -86,8 +87,6 @@ class URMAPolicy:
 
 def load_policy(path: Path, device: str = "cpu"):
     """An expert checkpoint/run folder/actor file or a URMA checkpoint/run folder/file, as a Policy."""
-    from genbot.experts.policy import ACTOR_FORMAT, ExpertPolicy
-
     path = Path(path)
     if path.is_dir():
         if (path / "best.pt").is_file():

@@ -20,15 +20,26 @@ the zero-action baseline the zoo keeps at `study/<plan>/baseline.json`.
 from __future__ import annotations
 
 import hashlib
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from genbot.data.config import CollectConfig
+from genbot.distill.config import DistillConfig
+from genbot.experts.config import PRESETS
+from genbot.experts.fanout import run_experts
+from genbot.generate.importer import import_robot
 from genbot.io import atomic_write_json, read_json
+from genbot.policy.config import URMA_PRESETS
+from genbot.resources import Resources
+from genbot.study.campaign_report import write_outputs
+from genbot.study.jobs import ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, require_done
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
+from genbot.tasks import ray_session, run_tasks
 from genbot.zoo import store
 
 BASELINE = "baseline.json"
@@ -49,10 +60,12 @@ class CurveStudent:
     def name(self) -> str:
         return f"n{self.count:02d}-s{self.seed}" if self.curve == "C2" else f"data-n{self.count:02d}"
 
-    @property
-    def key(self) -> str:
-        """The name plus a hash of what it is trained on: a work folder never mixes two designs."""
-        digest = hashlib.sha256(f"{self.robots}|{self.data_fraction:g}".encode()).hexdigest()[:8]
+    def key(self, plan: CountPlan) -> str:
+        """The name plus a hash of what it is trained on and how (the plan's distillation schedule): a
+        work folder never mixes two designs."""
+        schedule = (plan.collect_steps, plan.collect_envs, plan.distill_epochs, plan.distill_mode, plan.distill_learning_rate,
+                    plan.distill_buffer_slices, plan.model)
+        digest = hashlib.sha256(f"{self.robots}|{self.data_fraction:g}|{schedule}".encode()).hexdigest()[:8]
         return f"{self.name}-{digest}"
 
 
@@ -107,12 +120,10 @@ def expert_return(entry: store.Entry) -> float:
     return float(entry.data["evaluation"]["mean_return"])
 
 
-def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, executor: str, workers: int,
+def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Train the next `max_experts` (None: all) training robots the zoo lacks, in plan order, and
     add each to the zoo as it finishes (a stop after any expert leaves a usable zoo)."""
-    from genbot.experts.fanout import run_experts
-
     missing = [r for r in plan.robot_ids(plan.train) if not (root / store.expert_id(r) / store.ENTRY).is_file()]
     todo = missing if max_experts is None else missing[:max_experts]
     if not todo:
@@ -120,44 +131,44 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     log(f"stage 1/4: training {len(todo)} of {len(missing)} missing experts ({plan.expert_preset}, {plan.expert_iterations} iterations)")
 
     def added(row: dict[str, Any]) -> None:
+        work.task_log("experts")(row)
         if row["status"].startswith("failed"):
             log(f"  {row['robot']}: {row['status']}")
             return
         entry = store.add_expert(work.expert(row["robot"]), root, envs=plan.expert_eval_envs)
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 (gate {plan.gate:g})")
 
-    run_experts(todo, work.experts, plan.expert_preset, executor, workers=workers, iterations=plan.expert_iterations,
+    run_experts(todo, work.experts, plan.expert_preset, resources.experts, iterations=plan.expert_iterations,
                 num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
+
+
+RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")
+"""What an evaluation keeps of its summary, in the zoo's entries and the report."""
 
 
 def _record(result) -> dict[str, float]:
     s = result.summary()
-    return {k: s[k] for k in ("mean_return", "std_return", "fall_fraction", "mean_length")}
+    return {k: s[k] for k in RECORD}
 
 
 def protocol(plan: CountPlan) -> dict[str, Any]:
     return {"curriculum": 1.0, "max_steps": plan.eval_steps, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
 
 
-def _evaluate_all(policy, robots: list[str], work: StudyLayout, name: str, plan: CountPlan) -> dict[str, dict[str, float]]:
-    """One record per robot, each cached as it finishes (a killed evaluation resumes)."""
-    from genbot.experts.evaluate import evaluate
-    from genbot.generate.importer import import_robot
-
-    out = {}
-    for rid in robots:
-        path = work.evaluation(name, rid)
-        if not path.is_file():
-            atomic_write_json(path, _record(evaluate(policy, import_robot(rid), rid, num_envs=plan.eval_envs, seed=plan.seed + 1,
-                                                     max_steps=plan.eval_steps)))
-        out[rid] = read_json(path)
-    return out
+def _evaluate_all(policy: str, robots: list[str], work: StudyLayout, name: str, plan: CountPlan,
+                  resources: Resources) -> dict[str, dict[str, float]]:
+    """One record per robot for `policy` (a checkpoint, or ZERO_ACTION), each cached as it finishes
+    (a killed evaluation resumes)."""
+    res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
+    tasks = [EvaluateTask(policy, rid, str(work.evaluation(name, rid)), plan.eval_envs, plan.seed + 1, plan.eval_steps, res.backend,
+                          res.device, keep=RECORD) for rid in robots]
+    require_done(run_tasks(evaluate_task, tasks, res, lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")),
+                 "evaluations")
+    return {rid: read_json(work.evaluation(name, rid)) for rid in robots}
 
 
-def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool) -> dict[str, Any] | None:
+def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool, resources: Resources) -> dict[str, Any] | None:
     """The zero-action (nominal pose) policy on the test robots, kept in the zoo beside the students."""
-    from genbot.experts.policy import NominalPosePolicy
-
     path = root / "study" / plan.name / BASELINE
     tests = plan.robot_ids(plan.test)
     if path.is_file():
@@ -167,50 +178,44 @@ def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool) -> 
     if from_zoo:
         return None
     data = {"policy": "nominal pose (zero action)", "protocol": protocol(plan),
-            "test": _evaluate_all(NominalPosePolicy(), tests, work, "baseline", plan)}
+            "test": _evaluate_all(ZERO_ACTION, tests, work, "baseline", plan, resources)}
     atomic_write_json(path, data)
     return data
 
 
 def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.Entry | None:
-    """The zoo's entry for this student if it was trained on the same robots and data and evaluated
-    on every test robot under this plan's protocol."""
+    """The zoo's entry for this student if it was trained on the same robots and data, on the plan's
+    schedule (epochs, batch mode), and evaluated on every test robot under this plan's protocol."""
     folder = root / "student" / plan.name / student.name
     if not (folder / store.ENTRY).is_file():
         return None
     entry = store.get(f"student/{plan.name}/{student.name}", root)
-    evaluation = entry.data.get("evaluation", {})
+    evaluation, schedule = entry.data.get("evaluation", {}), entry.data.get("distill", {})
     same = (tuple(entry.data.get("robots", ())) == student.robots and entry.data.get("data_fraction") == student.data_fraction
+            and (schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
             and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})))
     return entry if same else None
 
 
-def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: StudyLayout, largest: bool) -> store.Entry:
+def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: StudyLayout, largest: bool,
+                  resources: Resources) -> store.Entry:
     """Demonstrations from the zoo's experts (`root`), offline distillation, evaluation, and the
     student's entry in `students_at`."""
-    from genbot.data.config import CollectConfig
-    from genbot.data.demos import collect
-    from genbot.distill.config import DistillConfig
-    from genbot.distill.train import distill
-    from genbot.generate.importer import import_robot
-    from genbot.policy.config import URMA_PRESETS
-    from genbot.policy.student import URMAPolicy
-
-    files = []
-    for rid in student.robots:
-        path = work.demo(rid)
-        expert = store.load_policy(f"{store.PREFIX}{store.expert_id(rid)}", root=root)
-        files.append(collect(expert, import_robot(rid), path, CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs,
-                                                                             seed=plan.seed + 7), rid))
-    folder = work.student(student.key)
-    if not (folder / "metrics.json").is_file():
-        cfg = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
-                            buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
-                            seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
-        distill(files, folder, cfg, resume=(folder / "latest.pt").exists())
-    policy = URMAPolicy(folder / "best.pt")
-    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, student.key, plan),
-                  "train": _evaluate_all(policy, list(student.robots), work, student.key, plan)}
+    res = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
+    cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=res.backend, device=res.device)
+    tasks = [CollectTask(f"{store.PREFIX}{store.expert_id(rid)}", rid, str(work.demo(rid)), cfg, str(root)) for rid in student.robots]
+    require_done(run_tasks(collect_task, tasks, res, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
+    key = student.key(plan)
+    folder = work.student(key)
+    res = resources.distill.resolved()
+    cfg = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+                        buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                        seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
+    task = DistillTask(tuple(t.out for t in tasks), str(folder), cfg, res.device, res.nproc)
+    require_done(run_tasks(distill_task, [task], res, lambda t: {"out": t.out}, work.task_log("distill")), "students")
+    policy = str(folder / "best.pt")
+    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, key, plan, resources),
+                  "train": _evaluate_all(policy, list(student.robots), work, key, plan, resources)}
     notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
              "data_fraction": student.data_fraction}
     return store.add_student(folder, f"{plan.name}/{student.name}", students_at, evaluation=evaluation, replace=True, notes=notes,
@@ -234,7 +239,6 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
     `--from-zoo` reuses it and never evaluates."""
     from genbot.deploy.transfer import transfer
     from genbot.experts.play import play
-    from genbot.generate.importer import import_robot
     from genbot.policy.student import URMAPolicy
 
     if not summary["points"]:
@@ -290,20 +294,34 @@ class _Commanded:
 
 
 def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
-                 max_experts: int | None = None, experts_only: bool = False, executor: str = "local", workers: int = 1,
+                 max_experts: int | None = None, experts_only: bool = False, resources: Resources | None = None,
                  log: Callable[[str], None] = print, student_root: Path | None = None,
-                 max_pool: int | None = None, transfer_robots: tuple[Path, ...] = ()) -> dict[str, Any]:
+                 max_pool: int | None = None, transfer_robots: tuple[Path, ...] = (), num_cpus: int | None = None) -> dict[str, Any]:
     """`student_root` keeps students and the baseline apart from the experts' zoo (the main job
     reads the repository's zoo and writes into its own folder); `max_pool` caps the passed experts
     the curve uses, and the counts with them; `transfer_robots` (URDF/MJCF files) get a zero-shot
-    evaluation and a clip of the largest student in the report."""
-    from genbot.study.campaign_report import write_outputs
+    evaluation and a clip of the largest student in the report. `resources` (default: the plan's)
+    say where each stage runs, checked before any work; one Ray session serves every stage that
+    uses Ray, `num_cpus` capping a Ray started here."""
+    resources = resources or plan.resources
+    if from_zoo:
+        return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
+                         transfer_robots)
+    resources.check(PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources")
+    ray = resources.ray_stage()
+    with ray_session(ray, num_cpus) if ray else nullcontext():
+        return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
+                         transfer_robots)
 
+
+def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, from_zoo: bool, max_experts: int | None,
+              experts_only: bool, resources: Resources, log: Callable[[str], None], student_root: Path | None,
+              max_pool: int | None, transfer_robots: tuple[Path, ...]) -> dict[str, Any]:
     root = Path(root or store.default_root())
     work = StudyLayout(Path(work or Path("runs") / plan.name))
     students_at = Path(student_root or root)
     if not from_zoo and max_experts != 0:
-        train_missing(plan, root, work, max_experts, executor, workers, log)
+        train_missing(plan, root, work, max_experts, resources, log)
     experts, beyond = expert_entries(plan, root)
     passed = [r for r, e in experts.items() if expert_return(e) >= plan.gate]
     log(f"stage 2/4: {len(experts)} experts in the zoo for this plan's order, {len(passed)} at or above the gate {plan.gate:g}"
@@ -320,7 +338,10 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     for student in students:
         entry = _student_entry(plan, student, students_at)
         if entry is None and not from_zoo:
-            entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest)
+            entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest,
+                                  resources)
+            for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced
+                stale.unlink()
             test = entry.data["evaluation"]["test"]
             log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
         if entry is not None:
@@ -329,5 +350,5 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     if missing:
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
-    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo),
+    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo, resources),
                          lambda summary: clips(plan, summary, entries, out, transfer_robots, from_zoo))

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from genbot.generate.variants import parse_id
 from genbot.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from genbot.study.report import fit_power_law
 
@@ -25,8 +26,6 @@ FLAT = 0.1
 
 
 def _robot_traits(rid: str) -> dict[str, Any]:
-    from genbot.generate.variants import parse_id
-
     v = parse_id(rid)
     return {"knees": v.knees, "limit": v.joint_limit.name, "geometry": v.geometry.name}
 

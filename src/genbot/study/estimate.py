@@ -15,8 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from genbot.distill.config import DistillConfig
 from genbot.errors import GenbotError
+from genbot.experts.config import PRESETS
+from genbot.generate.variants import parse_id
 from genbot.study.plan import Plan
+from genbot.study.runner import eval_jobs, students
 
 PAPER_EXPERT_STEPS_PER_S = 2e12 / (5 * 24 * 3600 * 160)
 """Sec. 4.1: "approximately 5 days on 160 NVIDIA RTX 4090/3090 GPUs, totaling over 2 trillion
@@ -68,11 +72,7 @@ def measured_rates(path: Path) -> Rates:
 
 def stage_work(plan: Plan) -> dict[str, Any]:
     """Env steps and samples per stage, and the largest single student's samples."""
-    from genbot.distill.config import DistillConfig
     from genbot.distill.data import val_steps_for
-    from genbot.experts.config import PRESETS
-    from genbot.generate.variants import parse_id
-    from genbot.study.runner import eval_jobs, students
 
     preset = PRESETS[plan.expert_preset]
     pool = students(plan)

@@ -6,12 +6,15 @@ the others' files and resumes from them.
     demos/<class>_<index>.h5   demonstrations, regenerated rather than stored
     students/<name>/           distillation folders (best.pt, latest.pt, metrics.json)
     evals/<name>[/<robot>].json evaluation records, one file each, so a killed stage resumes
+    tasks.jsonl                where each task ran: stage, status, seconds, host and process
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable
 
 from genbot.generate.variants import RobotId, is_id
 
@@ -44,3 +47,14 @@ class StudyLayout:
         if robot_id is None:
             return self.root / "evals" / f"{slug(name)}.json"
         return self.root / "evals" / slug(name) / f"{slug(robot_id)}.json"
+
+    def task_log(self, stage: str) -> Callable[[dict[str, Any]], None]:
+        """An `on_done` for `tasks.run_tasks` that appends each finished task's row to `tasks.jsonl`
+        (tracebacks left out): on a cluster, the record of which node ran what and for how long."""
+
+        def record(row: dict[str, Any]) -> None:
+            self.root.mkdir(parents=True, exist_ok=True)
+            with open(self.root / "tasks.jsonl", "a") as f:
+                f.write(json.dumps({"stage": stage, **{k: v for k, v in row.items() if k != "traceback"}}, default=str) + "\n")
+
+        return record

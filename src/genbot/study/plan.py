@@ -18,9 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from genbot.errors import GenbotError
+from genbot.experts.config import PRESETS
 from genbot.generate import splits
 from genbot.generate.tables import CLASSES
-from genbot.generate.variants import RobotId
+from genbot.generate.variants import RobotId, class_size
+from genbot.policy.config import URMA_PRESETS
+from genbot.resources import Resources, StageResources
 
 CPU_QUADRUPED_TRAIN: tuple[int, ...] = (
     11, 179, 274, 25, 195, 231, 88, 127, 267, 18, 186, 4, 307, 70, 140, 232, 60, 117, 268, 12, 187, 254, 23, 146,
@@ -66,13 +69,12 @@ class Plan:
     ood_scales: tuple[float, ...] = (0.6, 0.2, 0.1, 0.001)
     seed: int = 0
     curves: tuple[str, ...] = CURVES
+    resources: Resources = Resources()
+    """Where each stage runs (`genbot.resources`); the CLI's --backend, --device, --executor, ... go over it."""
 
     def __post_init__(self) -> None:
         """Every field checked for type and range before a stage runs (a bad plan fails in a second,
         not after the experts)."""
-        from genbot.experts.config import PRESETS
-        from genbot.generate.variants import class_size
-
         def fail(field_name: str, value: Any, expected: str) -> None:
             raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
 
@@ -156,7 +158,7 @@ class CountPlan:
     expert_eval_envs: int = 256
     collect_steps: int = 600
     collect_envs: int = 256
-    distill_epochs: int = 8
+    distill_epochs: int = 5
     distill_mode: str = "mixed"
     distill_learning_rate: float = 1e-3
     distill_buffer_slices: int = 64
@@ -167,12 +169,10 @@ class CountPlan:
     eval_steps: int = 1000
     """Evaluation episode length (the paper's protocol: 1000); shorter only for quick plans."""
     seed: int = 0
+    resources: Resources = Resources()
+    """Where each stage runs (`genbot.resources`); the CLI's --backend, --device, --executor, ... go over it."""
 
     def __post_init__(self) -> None:
-        from genbot.experts.config import PRESETS
-        from genbot.generate.variants import class_size
-        from genbot.policy.config import URMA_PRESETS
-
         def fail(field_name: str, value: Any, expected: str) -> None:
             raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
 
@@ -235,14 +235,25 @@ COUNT_PLANS: dict[str, CountPlan] = {
     "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,)),
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
-for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline for 8
-epochs from 600 x 256 samples per robot (0.96x of its expert on quadruped/11 in 355 s per robot:
-docs/experiments/2026-12-17-zoo-physics-distillation.md). `pipeline` is the main job's: the same
+for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
+batches) for 5 epochs from 600 x 256 samples per robot: 0.96x of their experts' mean on
+quadruped/11 and /179 at 173 s per robot, collection included
+(benchmarks/results/distill_gate_5epochs_2026-12-18.json; 8 epochs gave 0.96x on quadruped/11 at
+355 s on a slower CPU). `pipeline` is the main job's: the same
 schedule on the zoo's first `PIPELINE_ROBOTS` passed experts, tested on 4 held-out quadrupeds."""
 
 
+ON_GPUS = Resources(
+    experts=StageResources(backend="warp", executor="ray", gpus=0.25),
+    collect=StageResources(backend="warp", executor="ray", gpus=0.25),
+    distill=StageResources(executor="ray", gpus=1),
+    evaluate=StageResources(backend="warp", executor="ray", gpus=0.25),
+)
+"""The paper plan's resources: every stage a Ray task on the GPUs of the cluster (`--address`) or of
+this machine, four 4,096-env jobs per GPU and a whole GPU per student."""
+
 PLANS: dict[str, Plan] = {
-    "paper": Plan(name="paper", distill_epochs=3, distill_repeat=1),
+    "paper": Plan(name="paper", expert_preset="gpu", distill_epochs=3, distill_repeat=1, resources=ON_GPUS),
     "tiny": Plan(
         name="tiny", fractions=(0.5, 1.0), data_fractions=(0.25, 1.0), pool_size=2,
         test_robots={"quadruped": [8, 20], "hexapod": [8, 20], "humanoid": [12, 31]},
@@ -251,11 +262,12 @@ PLANS: dict[str, Plan] = {
         ood_scales=(0.6, 0.1, 0.001),
     ),
 }
-"""`paper` is the paper's study (Table 3 experts on every training robot, 600 x 4,096 demonstration
-steps each, curves C1-C8 and OOD). Its students make 3 passes over their data: the released
-code's "80 epochs" each see one 128-env window per file, about 2.5 passes in all (about 5e9
-samples: one week on one H100, Sec. 4.1), while an epoch here is a whole pass, so 80 of ours
-would be about 30x the paper's distillation (`genbot study paper --estimate`)."""
+"""`paper` is the paper's study, on GPUs (`ON_GPUS`): Table 3 experts on MuJoCo Warp for every
+training robot, 600 x 4,096 demonstration steps each, curves C1-C8 and OOD. Its students make 3
+passes over their data: the released code's "80 epochs" each see one 128-env window per file,
+about 2.5 passes in all (about 5e9 samples: one week on one H100, Sec. 4.1), while an epoch here
+is a whole pass, so 80 of ours would be about 30x the paper's distillation
+(`genbot study paper --estimate`)."""
 
 
 def load_plan(source: str) -> Plan | CountPlan:
@@ -281,6 +293,8 @@ def load_plan(source: str) -> Plan | CountPlan:
     if unknown:
         raise GenbotError(f"plan {path}: unknown field(s) {', '.join(sorted(unknown))}")
     data.setdefault("name", path.stem)
+    if "resources" in data:
+        data["resources"] = Resources.from_dict(data["resources"], f"plan {path}: resources")
     lists = ("train", "test", "counts", "data_counts") if kind is CountPlan else ("fractions", "data_fractions", "ood_scales", "curves")
     for key in lists:
         if key in data:

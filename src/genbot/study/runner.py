@@ -8,15 +8,25 @@ evaluations: one JSON each), so a killed study redoes nothing that finished.
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from genbot.errors import GenbotError
+from genbot.data.config import CollectConfig
+from genbot.distill.config import DistillConfig
+from genbot.experts.config import PRESETS
+from genbot.experts.fanout import run_experts
 from genbot.generate.tables import CLASSES
+from genbot.generate.variants import parse_id
 from genbot.io import atomic_write_json, read_json
+from genbot.policy.config import URMA_PRESETS
+from genbot.resources import Resources
+from genbot.study.jobs import CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, require_done
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import Plan
+from genbot.study.report import write_outputs
+from genbot.tasks import ray_session, run_tasks
 
 
 @dataclass(frozen=True)
@@ -54,8 +64,6 @@ def students(plan: Plan) -> dict[str, Student]:
 
 
 def eval_jobs(plan: Plan, pool: dict[str, Student]) -> list[EvalJob]:
-    from genbot.generate.variants import parse_id
-
     all_tests = [t for c in CLASSES for t in plan.tests(c)]
     jobs: list[EvalJob] = []
     for k, c in enumerate(CLASSES):
@@ -78,79 +86,59 @@ def eval_jobs(plan: Plan, pool: dict[str, Student]) -> list[EvalJob]:
     return jobs
 
 
-def _restricted_knees(robot_id: str) -> list[str]:
-    from genbot.generate.variants import parse_id
+def run_study(plan: Plan, out: Path, resources: Resources | None = None, log: Callable[[str], None] = print,
+              num_cpus: int | None = None) -> dict:
+    """`resources` (default: the plan's) say where each stage runs; they are checked before stage 1,
+    and one Ray session serves every stage that uses Ray. `num_cpus` caps a Ray started here."""
+    resources = resources or plan.resources
+    resources.check(PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources")
+    ray = resources.ray_stage()
+    with ray_session(ray, num_cpus) if ray else nullcontext():
+        return _stages(plan, out, resources, log)
 
-    return [f"{leg}_knee_joint" for leg in parse_id(robot_id).joint_limit.legs]
 
-
-def run_study(plan: Plan, out: Path, executor: str = "local", workers: int = 1, log: Callable[[str], None] = print) -> dict:
-    from genbot.data.config import CollectConfig
-    from genbot.data.demos import collect
-    from genbot.deploy.transfer import restrict_joints
-    from genbot.distill.config import DistillConfig
-    from genbot.distill.train import distill
-    from genbot.experts.config import PRESETS
-    from genbot.experts.evaluate import evaluate
-    from genbot.experts.fanout import run_experts
-    from genbot.experts.policy import ExpertPolicy
-    from genbot.generate.importer import import_robot
-    from genbot.host import check_device
-    from genbot.policy.config import URMA_PRESETS
-    from genbot.policy.student import URMAPolicy
-    from genbot.study.report import write_outputs
-
-    backend = PRESETS[plan.expert_preset].backend  # a gpu plan on a machine without one fails here, not at stage 1
-    try:
-        check_device(backend, "cuda:0" if backend == "warp" else "cpu")
-    except GenbotError as e:
-        raise GenbotError(f"plan {plan.name}: expert_preset {plan.expert_preset} runs on the {backend} backend: {e}") from None
+def _stages(plan: Plan, out: Path, resources: Resources, log: Callable[[str], None]) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "plan.json", plan.to_dict())
     work = StudyLayout(out)
     pool = students(plan)
     train_robots = sorted({r for s in pool.values() for r in s.robots})
     log(f"stage 1/4: experts for {len(train_robots)} training robots")
-    rows = run_experts(train_robots, work.experts, plan.expert_preset, executor, workers=workers,
-                       iterations=plan.expert_iterations, num_envs=plan.expert_envs)
+    rows = run_experts(train_robots, work.experts, plan.expert_preset, resources.experts,
+                       iterations=plan.expert_iterations, num_envs=plan.expert_envs, on_done=work.task_log("experts"))
     failed = [r for r in rows if r["status"].startswith("failed")]
     if failed:
         log(f"  {len(failed)} experts failed; their robots are left out: {', '.join(r['robot'] for r in failed)}")
-    ok = {r["robot"] for r in rows if not r["status"].startswith("failed")}
+    ok = sorted(r["robot"] for r in rows if not r["status"].startswith("failed"))
 
     log("stage 2/4: demonstrations")
-    files = {}
-    for rid in sorted(ok):
-        files[rid] = collect(ExpertPolicy(work.expert(rid)), import_robot(rid), work.demo(rid),
-                             CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed), rid)
+    res = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
+    cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed, backend=res.backend, device=res.device)
+    tasks = [CollectTask(str(work.expert(rid)), rid, str(work.demo(rid)), cfg) for rid in ok]
+    require_done(run_tasks(collect_task, tasks, res, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
+    files = {rid: str(work.demo(rid)) for rid in ok}
 
     unique = {s.name: s for s in pool.values()}
     log(f"stage 3/4: {len(unique)} students")
     model = URMA_PRESETS["tiny" if plan.small_model else "paper"]
-    for name, student in unique.items():
-        folder = work.student(name)
-        if (folder / "metrics.json").is_file():
-            continue
-        cfg = DistillConfig(epochs=plan.distill_epochs, buffer_slices=plan.distill_buffer_slices, repeat=plan.distill_repeat,
-                            env_fraction=student.data_fraction, seed=plan.seed, model=model)
-        robots = [files[r] for r in student.robots if r in files]
-        distill(robots, folder, cfg, resume=(folder / "latest.pt").exists())
-        log(f"  {name}: {len(robots)} robots")
+    res = resources.distill.resolved()
+    tasks = [DistillTask(tuple(files[r] for r in student.robots if r in files), str(work.student(name)),
+                         DistillConfig(epochs=plan.distill_epochs, buffer_slices=plan.distill_buffer_slices, repeat=plan.distill_repeat,
+                                       env_fraction=student.data_fraction, seed=plan.seed, model=model), res.device, res.nproc)
+             for name, student in unique.items()]
+    rows = run_tasks(distill_task, tasks, res, lambda t: {"out": t.out}, work.task_log("distill"))
+    require_done(rows, "students")
 
     jobs = eval_jobs(plan, pool)
     log(f"stage 4/4: {len(jobs)} evaluations")
-    results = []
-    for job in jobs:
-        path = work.evaluation(job.key)
-        if not path.is_file():
-            robot = import_robot(job.robot)
-            if job.knee_scale is not None:
-                robot = restrict_joints(robot, {k: job.knee_scale for k in _restricted_knees(job.robot)})
-            policy = URMAPolicy(work.student(job.student.name) / "best.pt")
-            r = evaluate(policy, robot, job.robot, num_envs=plan.eval_envs, seed=plan.seed + 1, max_steps=plan.eval_steps)
-            atomic_write_json(path, {"student": job.student.name, "robot": job.robot, "knee_scale": job.knee_scale,
-                                     **r.summary()})
-        # One evaluation can serve several curves (C1 and C5 share in-class robots): label it here.
-        results.append({**read_json(path), "curve": job.curve, "num_train_robots": len(job.student.robots),
-                        "data_fraction": job.student.data_fraction})
+    res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
+    tasks = [EvaluateTask(str(work.student(job.student.name) / "best.pt"), job.robot, str(work.evaluation(job.key)), plan.eval_envs,
+                          plan.seed + 1, plan.eval_steps, res.backend, res.device, job.knee_scale,
+                          record={"student": job.student.name, "robot": job.robot, "knee_scale": job.knee_scale})
+             for job in jobs]
+    require_done(run_tasks(evaluate_task, tasks, res, lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")),
+                 "evaluations")
+    # One evaluation can serve several curves (C1 and C5 share in-class robots): label it here.
+    results = [{**read_json(work.evaluation(job.key)), "curve": job.curve, "num_train_robots": len(job.student.robots),
+                "data_fraction": job.student.data_fraction} for job in jobs]
     return write_outputs(results, plan, out)

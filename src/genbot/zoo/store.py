@@ -10,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from genbot.errors import GenbotError
+from genbot.experts.config import PRESETS
+from genbot.generate.variants import RobotId
 from genbot.host import machine_line, project_commit
 from genbot.io import atomic_dir, atomic_write_json, read_json, read_jsonl
 
@@ -67,8 +69,6 @@ def sha256(path: Path) -> str:
 
 
 def expert_id(robot: str) -> str:
-    from genbot.generate.variants import RobotId
-
     return f"expert/{RobotId.parse(robot)}"
 
 
@@ -133,8 +133,6 @@ def _now() -> str:
 def preset_of(expert_cfg: dict[str, Any]) -> str:
     """The preset a run's expert config was made from: as recorded, else (runs from before the
     config recorded it) the preset equal to it on every field but the per-run ones."""
-    from genbot.experts.config import PRESETS
-
     if expert_cfg.get("preset") not in (None, "custom"):
         return expert_cfg["preset"]
     per_run = {"preset", "seed", "save_interval", "iterations", "num_envs"}

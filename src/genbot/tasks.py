@@ -1,0 +1,109 @@
+"""Run a stage's independent tasks (an expert, a collection, a student or an evaluation each)
+where its `StageResources` say: in this process one after another, on a local process pool, or as
+Ray tasks with CPU and GPU requests and retries (issue 27).
+
+A task is a module-level function of one picklable job that returns a summary row. An exception
+inside a task becomes a `failed: ...` row: one robot's failure never stops the others, and a
+deterministic error is not worth a retry. A worker that dies (a killed process, a lost node) is
+run again by Ray up to `retries` times, and the task resumes from what it had written, so tasks
+must be idempotent: skip what is complete, resume what is partial.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import socket
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Sequence, TypeVar
+
+from genbot.errors import GenbotError
+from genbot.host import die_with_parent
+from genbot.resources import StageResources
+
+Job = TypeVar("Job")
+Row = dict[str, Any]
+
+
+def guarded(fn: Callable[[Job], Row], job: Job) -> Row:
+    """`fn(job)`, or a failed row with the exception and a short traceback; either way with the
+    host and process that ran it and its seconds (runs in the worker)."""
+    start = time.time()
+    where = {"host": socket.gethostname(), "pid": os.getpid()}
+    try:
+        row = fn(job)
+        return {"seconds": time.time() - start, **row, **where}
+    except Exception as e:
+        return {"status": f"failed: {type(e).__name__}: {e}", "seconds": time.time() - start,
+                "traceback": traceback.format_exc(limit=5), **where}
+
+
+def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
+              on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None) -> list[Row]:
+    """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
+    names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here."""
+    rows: list[Row | None] = [None] * len(jobs)
+
+    def finish(i: int, row: Row) -> None:
+        rows[i] = {**label(jobs[i]), **row}
+        on_done(rows[i])
+
+    if res.executor == "ray":
+        with ray_session(res, num_cpus):
+            _run_ray(fn, jobs, res, finish, label)
+    elif res.workers <= 1:
+        for i, job in enumerate(jobs):
+            finish(i, guarded(fn, job))
+    else:
+        # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
+        with ProcessPoolExecutor(max_workers=res.workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=die_with_parent) as pool:
+            futures = {pool.submit(guarded, fn, job): i for i, job in enumerate(jobs)}
+            for future in as_completed(futures):
+                finish(futures[future], future.result())
+    return [r for r in rows if r is not None]
+
+
+@contextmanager
+def ray_session(res: StageResources, num_cpus: int | None = None) -> Iterator[None]:
+    """Ray connected (to `res.address`, else started on this machine) for the block, and the GPUs a
+    task asks for checked against the cluster's before anything is submitted. A session already open
+    (a study's, around all its stages) is reused and left open."""
+    try:
+        import ray
+    except ImportError:
+        raise GenbotError("--executor ray: Ray is not installed (pip install 'ray')") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=res.address, num_cpus=num_cpus if res.address is None else None, include_dashboard=False,
+                 log_to_driver=False, ignore_reinit_error=True)
+    try:
+        gpus = ray.cluster_resources().get("GPU", 0.0)
+        if res.gpus > gpus:
+            raise GenbotError(f"gpus {res.gpus:g} per task: the Ray cluster has {gpus:g} GPU(s)")
+        if res.gpus > 1 and res.gpus != int(res.gpus):
+            raise GenbotError(f"gpus {res.gpus:g} per task: above 1, Ray takes whole GPUs")
+        yield
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _run_ray(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, finish: Callable[[int, Row], None],
+             label: Callable[[Job], dict[str, Any]]) -> None:
+    import ray
+
+    task = ray.remote(num_gpus=res.gpus, num_cpus=res.cpus, max_retries=res.retries)(guarded)
+    pending = {task.remote(fn, job): i for i, job in enumerate(jobs)}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            i = pending.pop(ref)
+            try:
+                row = ray.get(ref)
+            except Exception as e:  # the worker itself died and its retries are spent
+                row = {"status": f"failed: {type(e).__name__}: {e}", "seconds": 0.0}
+            finish(i, row)

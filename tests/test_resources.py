@@ -1,0 +1,59 @@
+"""Where stages run: a plan's per-stage resources, the CLI over them, and the executor's local paths
+(in this process and on a spawn pool: rows in job order, a failing task a row, not a crash)."""
+
+import json
+import os
+
+import pytest
+
+from genbot.errors import GenbotError
+from genbot.resources import STAGES, Resources, StageResources
+from genbot.study.plan import PLANS, load_plan
+from genbot.tasks import run_tasks
+
+
+def test_a_plan_file_sets_resources_per_stage_and_round_trips(tmp_path):
+    resources = {"experts": {"backend": "warp", "executor": "ray", "gpus": 0.25}, "distill": {"gpus": 1, "nproc": 2}}
+    (tmp_path / "plan.json").write_text(json.dumps({"fractions": [1.0], "resources": resources}))
+    plan = load_plan(str(tmp_path / "plan.json"))
+    assert plan.resources.experts == StageResources(backend="warp", executor="ray", gpus=0.25)
+    assert plan.resources.distill.nproc == 2 and plan.resources.collect == StageResources()
+    assert Resources.from_dict(plan.to_dict()["resources"], "again") == plan.resources
+
+
+def test_the_cli_goes_over_every_stage_and_leaves_the_rest():
+    plan = PLANS["paper"].resources
+    local = plan.override(executor="local", workers=None, backend=None)
+    assert all(getattr(local, s).executor == "local" for s in STAGES)
+    assert local.experts.backend == "warp" and local.distill.gpus == 1  # untouched fields stay the plan's
+    assert plan.override() is plan
+
+
+def test_devices_follow_the_backend_and_the_gpu_request():
+    assert StageResources().resolved("cpu").device == "cpu"
+    assert StageResources().resolved("warp").device == "cuda:0"
+    assert StageResources(gpus=0.5).resolved().device == "cuda:0"
+    assert StageResources(executor="ray", device="cuda", gpus=1).resolved().device == "cuda:0"  # a task's own first GPU
+    with pytest.raises(GenbotError, match="cpu backend"):
+        StageResources(device="cuda:0").check()
+    import torch
+
+    if not torch.cuda.is_available():  # a stage that steps no physics (distillation) is refused only for want of a GPU
+        with pytest.raises(GenbotError, match="no CUDA device"):
+            StageResources(device="cuda:0").check(steps_envs=False)
+
+
+def half(x: int) -> dict:
+    if x < 0:
+        raise ValueError(f"negative {x}")
+    return {"status": "done", "value": x / 2}
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_tasks_run_in_order_and_a_failure_is_a_row(workers):
+    rows = run_tasks(half, [4, -1, 6], StageResources(workers=workers), lambda x: {"job": x})
+    assert [r["job"] for r in rows] == [4, -1, 6]
+    assert rows[0]["value"] == 2 and rows[2]["value"] == 3
+    assert rows[1]["status"] == "failed: ValueError: negative -1" and "traceback" in rows[1]
+    pids = {r["pid"] for r in rows}
+    assert (pids == {os.getpid()}) == (workers == 1)  # one worker runs in this process, a pool elsewhere
