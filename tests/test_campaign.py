@@ -102,3 +102,18 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert "held-out quadrupeds it never saw" in r.stdout and "zero action" in r.stdout and "deployment loop" in r.stdout
     assert (tmp_path / "main/zoo/student/mini/n02-s0/urma.onnx").is_file() and any((tmp_path / "main/latents").glob("*.png"))
     assert not (tmp_path / "zoo/student/pipeline").exists()  # the repository's zoo is read, never written
+
+
+def test_an_expert_below_the_gate_trains_on_and_replaces_its_entry(tmp_path):
+    from genbot.io import read_json, read_jsonl
+    from genbot.study.campaign import run_campaign
+
+    plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
+                        "expert_extend_to": 4})
+    run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
+    entry = read_json(tmp_path / "zoo" / "expert" / "quadruped" / "0011" / "entry.json")
+    assert entry["iterations"] == 4  # 2, below the gate, then on to 4
+    assert read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")["resumed_at"] == 2
+    assert [r["status"] for r in read_jsonl(tmp_path / "work" / "tasks.jsonl")] == ["trained", "trained"]
+    run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
+    assert len(read_jsonl(tmp_path / "work" / "tasks.jsonl")) == 2  # no third chance

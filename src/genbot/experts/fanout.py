@@ -43,7 +43,7 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
 
     out = Path(job.out)
     start = time.time()
-    if training_complete(out):
+    if training_complete(out, job.iterations):
         return {"status": "skipped (done)", "seconds": 0.0}
     if job.torch_threads:  # the physics gets the same share of the cores as torch, not all of them
         torch.set_num_threads(job.torch_threads)

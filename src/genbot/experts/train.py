@@ -162,7 +162,9 @@ def train_expert(
     torch.manual_seed(cfg.seed)
     env = LocomotionEnv(robot, env_cfg)
     runner = make_runner(env, cfg, device, verbose)
-    start = 0
+    start, earlier_seconds = 0, 0.0
+    if resume and (out / "metrics.json").is_file():  # a finished run asked to go on: its wall time so far counts
+        earlier_seconds = float(read_json(out / "metrics.json").get("wall_seconds", 0.0))
     if resume and latest.exists():
         state = load_checkpoint(latest, device)
         start = int(state["iter"]) + 1
@@ -231,7 +233,7 @@ def train_expert(
         "iterations": it + 1,
         "resumed_at": start,
         "env_steps": (it + 1) * steps_per_iter,
-        "wall_seconds": time.monotonic() - began,
+        "wall_seconds": earlier_seconds + time.monotonic() - began,
         "final_train_return": returns[-1] if returns else None,
         "final_curriculum": float(env.curriculum.mean()),
     }
@@ -239,12 +241,13 @@ def train_expert(
     return metrics
 
 
-def training_complete(out: Path) -> bool:
-    """A finished run has metrics.json (written last) and its latest checkpoint."""
+def training_complete(out: Path, iterations: int | None = None) -> bool:
+    """A finished run has metrics.json (written last) and its latest checkpoint, and at least
+    `iterations` iterations where that is given (a run asked to go on is not finished)."""
     if not (out / "metrics.json").is_file() or not (out / LATEST).is_file():
         return False
     try:
-        read_json(out / "metrics.json")
+        done = read_json(out / "metrics.json").get("iterations", 0)
     except GenbotError:
         return False
-    return True
+    return iterations is None or done >= iterations

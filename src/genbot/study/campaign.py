@@ -120,26 +120,43 @@ def expert_return(entry: store.Entry) -> float:
     return float(entry.data["evaluation"]["mean_return"])
 
 
+def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
+    """Whether the zoo's expert for `rid` is below the gate with its second chance still to come."""
+    if plan.expert_extend_to is None or not (root / store.expert_id(rid) / store.ENTRY).is_file():
+        return False
+    entry = store.get(store.expert_id(rid), root)
+    return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
+
+
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
-    """Train the next `max_experts` (None: all) training robots the zoo lacks, in plan order, and
-    add each to the zoo as it finishes (a stop after any expert leaves a usable zoo)."""
-    missing = [r for r in plan.robot_ids(plan.train) if not (root / store.expert_id(r) / store.ENTRY).is_file()]
-    todo = missing if max_experts is None else missing[:max_experts]
+    """Work on the next `max_experts` (None: all) training robots, in plan order, that the zoo lacks
+    or holds below the gate with a second chance to come: train the missing ones, then take every
+    one of them below the gate on to `expert_extend_to` iterations. Each is added to the zoo as it
+    finishes, an extended one in place of its first entry (a stop after any expert leaves a usable zoo)."""
+    robots = plan.robot_ids(plan.train)
+    pending = [r for r in robots if not (root / store.expert_id(r) / store.ENTRY).is_file() or _extendable(plan, root, r)]
+    todo = pending if max_experts is None else pending[:max_experts]
     if not todo:
         return
-    log(f"stage 1/4: training {len(todo)} of {len(missing)} missing experts ({plan.expert_preset}, {plan.expert_iterations} iterations)")
 
     def added(row: dict[str, Any]) -> None:
         work.task_log("experts")(row)
         if row["status"].startswith("failed"):
             log(f"  {row['robot']}: {row['status']}")
             return
-        entry = store.add_expert(work.expert(row["robot"]), root, envs=plan.expert_eval_envs)
-        log(f"  {entry.id}: {expert_return(entry):.2f} of 60 (gate {plan.gate:g})")
+        entry = store.add_expert(work.expert(row["robot"]), root, envs=plan.expert_eval_envs, replace=True)
+        log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
-    run_experts(todo, work.experts, plan.expert_preset, resources.experts, iterations=plan.expert_iterations,
-                num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
+    def train(ids: list[str], iterations: int, what: str) -> None:
+        if ids:
+            log(f"stage 1/4: {what} {len(ids)} expert(s) ({plan.expert_preset}, {iterations} iterations)")
+            run_experts(ids, work.experts, plan.expert_preset, resources.experts, iterations=iterations,
+                        num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
+
+    train([r for r in todo if not (root / store.expert_id(r) / store.ENTRY).is_file()], plan.expert_iterations, "training")
+    if plan.expert_extend_to is not None:
+        train([r for r in todo if _extendable(plan, root, r)], plan.expert_extend_to, "below the gate, training on")
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")

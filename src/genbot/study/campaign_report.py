@@ -81,7 +81,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     tests = plan.robot_ids(plan.test)
     expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
-                    "passed": r in passed} for r, e in experts.items()]
+                    "iterations": e.data["iterations"], "passed": r in passed} for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
     for s in students:
@@ -222,10 +222,11 @@ def markdown(summary: dict[str, Any]) -> str:
               "|---|---|---|---|---|---|---|---|"]
     lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
               f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
-    lines += ["", "## Experts (the gate)", "", "| robot | knees | knee limit | geometry | return | s.e. | fell | in the curve |",
-              "|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['mean_return']:.2f} | {e['stderr']:.2f} | "
-              f"{e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |" for e in summary["experts"]]
+    lines += ["", "## Experts (the gate)", "", "| robot | knees | knee limit | geometry | iterations | return | s.e. | fell | in the curve |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {e['mean_return']:.2f} | "
+              f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |"
+              for e in summary["experts"]]
     if summary["beyond_prefix"]:
         lines += ["", f"In the zoo but after the first missing expert of the plan's order (unused): {', '.join(summary['beyond_prefix'])}."]
     keys = [k for k in (summary["per_robot"][0] if summary["per_robot"] else {}) if k.startswith("n") and not k.endswith("fraction")]

@@ -153,6 +153,12 @@ class CountPlan:
     gate: float = 20.0
     expert_preset: str = "cpu"
     expert_iterations: int = 1000
+    expert_extend_to: int | None = 2500
+    """An expert below the gate after `expert_iterations` trains on to this many (resumed from its run
+    folder where it is at hand, else from scratch) and is evaluated again; None: no second chance.
+    2,500 is the quadruped budget the `cpu` preset paces its curriculum for. The 1-knee robots climb
+    that curriculum in 1,000; the 3-knee quadruped/274 scored 3.84 at 1,000, 13.29 at 1,400 and
+    19.21 at 2,000, still rising (issue 25)."""
     expert_seed: int = 42
     expert_envs: int | None = None
     expert_eval_envs: int = 256
@@ -200,6 +206,9 @@ class CountPlan:
                            "distill_buffer_slices", "eval_envs", "eval_steps"):
             if not positive_ints([getattr(self, field_name)]):
                 fail(field_name, getattr(self, field_name), "a positive integer")
+        if self.expert_extend_to is not None and (not positive_ints([self.expert_extend_to])
+                                                  or self.expert_extend_to <= self.expert_iterations):
+            fail("expert_extend_to", self.expert_extend_to, f"null or an integer above expert_iterations ({self.expert_iterations})")
         if self.expert_envs is not None and not positive_ints([self.expert_envs]):
             fail("expert_envs", self.expert_envs, "a positive integer or null")
         for field_name in ("expert_seed", "seed"):
