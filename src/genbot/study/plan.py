@@ -237,7 +237,7 @@ class CountPlan:
 
 PIPELINE_ROBOTS = 2
 """The main job distils this many of the zoo's passed experts (the first in the draw's order), so
-its cost stays fixed as the zoo grows: about 6 minutes of distillation per robot on 2 cores."""
+its cost stays fixed as the zoo grows: about 3 minutes of collection and distillation per robot on 2 cores."""
 
 COUNT_PLANS: dict[str, CountPlan] = {
     "cpu-quadruped": CountPlan(name="cpu-quadruped"),
