@@ -11,7 +11,7 @@ Torch-free: the CLI builds and checks these before anything heavy is imported.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from genbot.config import from_dict
@@ -111,9 +111,6 @@ class Resources:
             if r.workers < 1 or r.nproc < 1 or r.retries < 0 or r.gpus < 0 or r.cpus <= 0:
                 raise GenbotError(f"{where}.{stage}: workers >= 1, nproc >= 1, retries >= 0, gpus >= 0 and cpus > 0 expected")
         return res
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
     def override(self, **cli: Any) -> Resources:
         """Every stage with the CLI's non-None values (`backend=`, `device=`, `executor=`, ...) over the plan's."""

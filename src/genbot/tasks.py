@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterator, Sequence, TypeVar
 
 from genbot.errors import GenbotError
 from genbot.host import die_with_parent
-from genbot.resources import StageResources
+from genbot.resources import Resources, StageResources
 
 Job = TypeVar("Job")
 Row = dict[str, Any]
@@ -65,6 +65,19 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
             for future in as_completed(futures):
                 finish(futures[future], future.result())
     return [r for r in rows if r is not None]
+
+
+@contextmanager
+def study_session(resources: Resources, default_backend: str, where: str, num_cpus: int | None = None) -> Iterator[None]:
+    """A study's resources checked (`where` names them in an error), then one Ray session for all of
+    its stages that run on Ray, none where no stage does."""
+    resources.check(default_backend, where)
+    ray = resources.ray_stage()
+    if ray is None:
+        yield
+        return
+    with ray_session(ray, num_cpus):
+        yield
 
 
 @contextmanager

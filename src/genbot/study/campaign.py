@@ -20,7 +20,6 @@ the zero-action baseline the zoo keeps at `study/<plan>/baseline.json`.
 from __future__ import annotations
 
 import hashlib
-from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -39,7 +38,7 @@ from genbot.study.campaign_report import write_outputs
 from genbot.study.jobs import ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, require_done
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
-from genbot.tasks import ray_session, run_tasks
+from genbot.tasks import run_tasks, study_session
 from genbot.zoo import store
 
 BASELINE = "baseline.json"
@@ -324,9 +323,7 @@ def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Pat
     if from_zoo:
         return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
                          transfer_robots)
-    resources.check(PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources")
-    ray = resources.ray_stage()
-    with ray_session(ray, num_cpus) if ray else nullcontext():
+    with study_session(resources, PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources", num_cpus):
         return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
                          transfer_robots)
 

@@ -8,7 +8,6 @@ evaluations: one JSON each), so a killed study redoes nothing that finished.
 
 from __future__ import annotations
 
-from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -26,7 +25,7 @@ from genbot.study.jobs import CollectTask, DistillTask, EvaluateTask, collect_ta
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import Plan
 from genbot.study.report import write_outputs
-from genbot.tasks import ray_session, run_tasks
+from genbot.tasks import run_tasks, study_session
 
 
 @dataclass(frozen=True)
@@ -91,9 +90,7 @@ def run_study(plan: Plan, out: Path, resources: Resources | None = None, log: Ca
     """`resources` (default: the plan's) say where each stage runs; they are checked before stage 1,
     and one Ray session serves every stage that uses Ray. `num_cpus` caps a Ray started here."""
     resources = resources or plan.resources
-    resources.check(PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources")
-    ray = resources.ray_stage()
-    with ray_session(ray, num_cpus) if ray else nullcontext():
+    with study_session(resources, PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources", num_cpus):
         return _stages(plan, out, resources, log)
 
 
