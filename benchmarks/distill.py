@@ -3,11 +3,13 @@
 Data: demonstration files written by the collector's own writer (`genbot.data.demos`), for a mix
 of quadrupeds, hexapods and humanoids (8 to 23 joints), filled with random values: throughput
 and memory do not depend on the numbers. (1) Training samples/s of `distill` with the paper-size
-URMA for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512, padded), one epoch each,
-same data, same buffer; the ratio mixed/per-robot. (2) Peak RSS of a process that streams one
-epoch through the slice loader with a fixed 8-slice buffer, for the dataset and for 4x as many
-robots: with a buffer-bounded loader the two peaks match.
-Run: .venv/bin/python benchmarks/distill.py
+and the `cpu` URMA for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512 in
+per-robot segments), one epoch each, same data, same buffer; the ratio mixed/per-robot and the
+target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26). (2) Peak RSS of a process
+that streams one epoch through the slice loader with a fixed 8-slice buffer, for the dataset and
+for 4x as many robots: with a buffer-bounded loader the two peaks match. `--profile` prints where
+one paper-size per-robot optimizer step spends its time (torch.profiler) instead.
+Run: .venv/bin/python benchmarks/distill.py [--profile]
 """
 
 from __future__ import annotations
@@ -57,27 +59,64 @@ def stream_peak_rss(files: list[str]) -> None:
     print(json.dumps({"samples": samples, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 
+def profile_step() -> None:
+    """One paper-size per-robot optimizer step (8 one-robot mini-batches of 64, this mix's joint
+    counts), profiled over 5 steps after 3 warm-up ones."""
+    from torch.profiler import ProfilerActivity, profile
+
+    from genbot.distill.data import Batch
+    from genbot.distill.objective import adamw, window_loss
+    from genbot.generate.importer import import_robot
+    from genbot.policy.urma import URMA
+
+    model = URMA()
+    optimizer = adamw(model, 3e-4, 0.0)
+    joints = [import_robot(rid).description.num_joints for rid in ROBOTS] + [12, 18]
+
+    def step() -> None:
+        window = [Batch(torch.randn(j, 18), torch.randn(64, j, 3), torch.randn(64, 20), torch.randn(64, j), None, k) for k, j in enumerate(joints)]
+        optimizer.zero_grad(set_to_none=True)
+        window_loss(model, window).backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
+        optimizer.step()
+
+    for _ in range(3):
+        step()
+    with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+        for _ in range(5):
+            step()
+    print(prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=25, max_shapes_column_width=60))
+
+
 def main() -> None:
     if len(sys.argv) > 2 and sys.argv[1] == "--stream":
         stream_peak_rss(sys.argv[2:])
         return
+    torch.set_num_threads(2)
+    if "--profile" in sys.argv:
+        profile_step()
+        return
     from genbot.distill.train import distill
     from genbot.distill.config import DistillConfig
+    from genbot.host import machine_line
+    from genbot.policy.config import URMA_PRESETS
 
-    torch.set_num_threads(2)
+    print(machine_line())
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         base = write_files(tmp / "x1", 1)
         big = write_files(tmp / "x4", 4)
-        rates = {}
-        for mode in ("per-robot", "mixed"):
-            cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1)
-            start = time.perf_counter()
-            metrics = distill(base, tmp / f"run_{mode}", cfg)
-            rates[mode] = metrics["history"][0]["samples_per_second"]
-            print(f"{mode:10s}: {rates[mode]:8.0f} samples/s (epoch incl. validation {time.perf_counter() - start:.0f} s, "
-                  f"val loss {metrics['best_val_loss']:.4f})", flush=True)
-        print(f"mixed / per-robot throughput: {rates['mixed'] / rates['per-robot']:.2f}x")
+        for size in ("paper", "cpu"):
+            rates = {}
+            for mode in ("per-robot", "mixed"):
+                cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
+                start = time.perf_counter()
+                metrics = distill(base, tmp / f"run_{size}_{mode}", cfg)
+                rates[mode] = metrics["history"][0]["samples_per_second"]
+                print(f"{size:5s} URMA {mode:10s}: {rates[mode]:8.0f} samples/s (epoch incl. validation {time.perf_counter() - start:.0f} s, "
+                      f"val loss {metrics['best_val_loss']:.4f})", flush=True)
+            print(f"{size:5s} URMA mixed / per-robot throughput: {rates['mixed'] / rates['per-robot']:.2f}x"
+                  + (f"; per-robot / the 8,000 samples/s target: {rates['per-robot'] / 8000:.2f}x" if size == "paper" else ""))
         for label, files in (("1x", base), ("4x", big)):
             out = subprocess.run([sys.executable, __file__, "--stream", *map(str, files)], capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])

@@ -48,7 +48,7 @@ def test_padded_batch_equals_each_robot_alone():
 
 def test_a_segmented_mixed_batch_equals_the_per_sample_padded_computation():
     from genbot.distill.data import Batch, MixedBatch
-    from genbot.distill.train import batch_loss
+    from genbot.distill.objective import batch_loss
 
     torch.manual_seed(1)
     model = URMA()
@@ -77,6 +77,34 @@ def test_a_segmented_mixed_batch_equals_the_per_sample_padded_computation():
         grads.append((value.detach(), torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])))
     torch.testing.assert_close(grads[0][0], grads[1][0], atol=1e-6, rtol=1e-5)
     torch.testing.assert_close(grads[0][1], grads[1][1], atol=1e-5, rtol=1e-4)
+
+
+def test_a_per_robot_window_in_one_pass_equals_accumulating_its_mini_batches():
+    """The 8 one-robot mini-batches of a `per-robot` optimizer step run as one segmented pass, one
+    segment per robot (robot 0 gives two), with the core's first layer folded into the attention
+    (64 rows > J / (1 - J / M)); the loss and the gradient equal accumulating the 8 mini-batches
+    one by one on the unfolded path (per-sample descriptors)."""
+    from genbot.distill.data import Batch
+    from genbot.distill.objective import masked_mse, window_loss
+
+    torch.manual_seed(2)
+    model = URMA()
+    descriptors = [torch.randn(j, 18) for j in (12, 12, 18, 23, 8, 20, 16)]
+    window = [Batch(descriptors[k], torch.randn(64, len(descriptors[k]), 3), torch.randn(64, 20), torch.randn(64, len(descriptors[k])), None, k)
+              for k in (0, 1, 2, 3, 0, 4, 5, 6)]
+    model.zero_grad()
+    folded = window_loss(model, window)
+    folded.backward()
+    grad_folded = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])
+    model.zero_grad()
+    accumulated = 0.0
+    for b in window:
+        loss = masked_mse(model(b.d.expand(64, *b.d.shape), b.joint_obs, b.general_obs), b.actions, None) / len(window)
+        loss.backward()
+        accumulated += float(loss)
+    grad_accumulated = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])
+    assert abs(float(folded) - accumulated) < 1e-5
+    torch.testing.assert_close(grad_folded, grad_accumulated, atol=1e-5, rtol=1e-4)
 
 
 def test_latents_are_exposed():

@@ -29,6 +29,8 @@ from torch import nn
 
 from genbot import spec
 from genbot.distill.config import DaggerConfig
+from genbot.distill.data import Batch
+from genbot.distill.objective import adamw, window_loss
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.errors import GenbotError
 from genbot.experts.evaluate import evaluate
@@ -80,7 +82,7 @@ def dagger(
     rings = [_Ring(cfg.buffer_per_robot, env.num_actions) for env in envs]
     descriptors = [env.urma_observations()["joint_descriptors"] for env in envs]
     model = URMA(cfg.model)
-    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+    optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay)
     new_per_round = cfg.num_envs * cfg.steps_per_round * len(robots)
     updates_per_round = max(1, round(cfg.passes * new_per_round / (cfg.batch_size * cfg.accumulation)))
     total_updates = updates_per_round * cfg.rounds
@@ -110,11 +112,9 @@ def dagger(
             optimizer.zero_grad(set_to_none=True)
             chosen = torch.randperm(len(rings), generator=gen)[: cfg.accumulation].tolist()
             chosen += torch.randint(len(rings), (cfg.accumulation - len(chosen),), generator=gen).tolist()
-            for r in chosen:
-                jo, go, act = rings[r].sample(cfg.batch_size, gen)
-                loss = ((model(descriptors[r], jo, go) - act) ** 2).mean() / cfg.accumulation
-                loss.backward()
-                losses.append(float(loss.detach()) * cfg.accumulation)
+            loss = window_loss(model, [Batch(descriptors[r], *rings[r].sample(cfg.batch_size, gen), None, r) for r in chosen])
+            loss.backward()
+            losses.append(float(loss.detach()))
             nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
             lr = cfg.min_learning_rate + 0.5 * (cfg.learning_rate - cfg.min_learning_rate) * (1 + math.cos(math.pi * step / total_updates))
             for g in optimizer.param_groups:

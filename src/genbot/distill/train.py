@@ -3,8 +3,9 @@
 MSE between student and expert actions over real joints; AdamW (betas 0.9, 0.999) with a cosine
 learning rate from 3e-4 to 0 over all optimizer steps; gradient-norm clipping at 5 (the paper's
 text; the released code clipped by value). `per-robot` batches of 64 accumulate 8 mini-batches
-per optimizer step (the loss is averaged over the 8, unlike the released code's sum); `mixed`
-batches of 512 mix robots in one step, so both modes see the same samples per optimizer step.
+per optimizer step (the loss is averaged over the 8, unlike the released code's sum; the 8 run as
+one forward pass, `objective.window_loss`); `mixed` batches of 512 mix robots in one step, so both
+modes see the same samples per optimizer step.
 
 Output folder: `latest.pt` (every epoch, for resuming), `best.pt` (lowest mean per-robot
 validation loss), `metrics.json`, `tb/`. Multi-process (torchrun, DistributedDataParallel; gloo
@@ -24,26 +25,11 @@ import torch
 from torch import nn
 
 from genbot.distill.config import DistillConfig
-from genbot.distill.data import Batch, MixedBatch, SliceLoader, make_slices, open_robots
+from genbot.distill.data import SliceLoader, make_slices, open_robots
+from genbot.distill.objective import adamw, masked_mse, window_loss
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl, read_torch
 from genbot.policy.urma import URMA
-
-
-def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    if mask is None:
-        return ((pred - target) ** 2).mean()
-    m = mask.to(pred.dtype)
-    return (((pred - target) ** 2) * m).sum() / m.sum().clamp(min=1)
-
-
-def batch_loss(net: nn.Module, b: Batch | MixedBatch) -> torch.Tensor:
-    """The MSE over a batch's real joints: one robot's batch, or a mixed batch's per-robot parts
-    (their squared errors summed and divided by all their joints, as a padded, masked batch would)."""
-    if isinstance(b, MixedBatch):
-        preds = net([p.d for p in b.parts], [p.joint_obs for p in b.parts], [p.general_obs for p in b.parts])
-        return sum(((y - p.actions) ** 2).sum() for y, p in zip(preds, b.parts)) / sum(p.actions.numel() for p in b.parts)
-    return masked_mse(net(b.d, b.joint_obs, b.general_obs, b.mask), b.actions, b.mask)
 
 
 def _distributed() -> tuple[int, int]:
@@ -86,7 +72,7 @@ def distill(
     net: nn.Module = model
     if world > 1:
         net = nn.parallel.DistributedDataParallel(model, find_unused_parameters=True)  # log-std head is BC-unused
-    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.learning_rate, betas=cfg.betas, weight_decay=cfg.weight_decay)
+    optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay, cfg.betas)
     batches_per_epoch = train.num_batches()
     if world > 1:  # every rank runs the same number of backward passes (DDP synchronises each)
         n = torch.tensor([batches_per_epoch])
@@ -115,32 +101,31 @@ def distill(
         atomic_write_text(out / "progress.jsonl", "".join(json.dumps(row) + "\n" for row in history))
     step = start_epoch * updates_per_epoch
     for epoch in range(start_epoch, cfg.epochs):
-        t0, losses, pending = time.perf_counter(), [], 0
-        optimizer.zero_grad(set_to_none=True)
+        t0, losses, window = time.perf_counter(), [], []
         samples = 0
         for i, batch in enumerate(train):
             if i >= batches_per_epoch:
                 break
-            b = batch.to(device)
-            loss = batch_loss(net, b)
+            window.append(batch.to(device))
+            if len(window) < cfg.steps_per_update():  # an epoch's last, incomplete window is not trained on
+                continue
+            loss = window_loss(net, window)
             if not torch.isfinite(loss):
                 train.close()
                 val.close()
                 kept = f"; {latest} holds epoch {start_epoch + len(history) - 1}" if latest.exists() else ""
                 raise GenbotError(f"distill: non-finite loss at epoch {epoch}, update {step} (check the data with genbot validate-data){kept}")
-            (loss / cfg.steps_per_update()).backward()
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            optimizer.step()
+            if step < cfg.epochs * updates_per_epoch:
+                scheduler.step()
             losses.append(float(loss.detach()))
-            samples += len(b)
-            pending += 1
-            if pending == cfg.steps_per_update():
-                nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                optimizer.step()
-                optimizer.zero_grad(set_to_none=True)
-                if step < cfg.epochs * updates_per_epoch:
-                    scheduler.step()
-                step, pending = step + 1, 0
-                if on_step is not None:
-                    on_step({"epoch": epoch, "step": step, "loss": losses[-1]})
+            samples += sum(len(b) for b in window)
+            step, window = step + 1, []
+            if on_step is not None:
+                on_step({"epoch": epoch, "step": step, "loss": losses[-1]})
         train_seconds = time.perf_counter() - t0
         per_robot = evaluate_loss(model, val, device)
         val_loss = sum(per_robot.values()) / max(1, len(per_robot))

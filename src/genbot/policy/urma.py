@@ -79,19 +79,45 @@ class URMA(nn.Module):
         """f_phi^h(d_j) of every head, [..., J, heads * mask_dim]."""
         return torch.cat([h.description_latent(d) for h in self.heads], -1)
 
-    def _pool(self, d: torch.Tensor, joint_obs: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """(the heads' pooled joint latents [B, heads * M * L], joint-state latents [B, J, heads * L])."""
-        shared = d.dim() == 2
-        valid = None if mask is None else mask.to(joint_obs.dtype)
-        pooled, states = [], []
-        for head in self.heads:
-            attention = head.attention(d)  # [J, M] or [B, J, M]
-            state = F.elu(head.state(joint_obs))  # [B, J, L]
-            states.append(state)
-            weighted = state if valid is None else state * valid[..., None]
-            equation = "jm,bjl->bml" if shared else "bjm,bjl->bml"
-            pooled.append(torch.einsum(equation, attention, weighted).flatten(1))
-        return torch.cat(pooled, -1), torch.cat(states, -1)
+    def _encode_segments(
+        self, ds: list[torch.Tensor], joint_obs: list[torch.Tensor], general_obs: torch.Tensor, masks: list[torch.Tensor | None]
+    ) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """(z_action of all segments' rows [sum B, core], per segment the joint-state latents [B, J, heads * L]).
+
+        The pooled latent [B, heads * M * L] is linear in the joint-state latents, so for one robot's
+        segment (shared d) the core's first layer can be folded into the attention: per head,
+        K[j, l, :] = sum_m attention[j, m] W[:, m, l], computed once per segment (one matrix product
+        for all segments), and then each sample costs a [heads * J * L] x core product instead of
+        [heads * M * L] x core (paper size, 12 joints: 288 against 3,072). A segment is folded only
+        where that costs less (batch > J / (1 - J / M)); both orders give the same numbers to float
+        rounding. The first layer's weight is split once (not sliced per use, whose backward would
+        zero-fill a full-size gradient per slice).
+        """
+        heads, m, latent = len(self.heads), self.cfg.mask_dim, self.cfg.joint_latent_dim
+        first = self.core[0]
+        w, w_general = first.weight.split([heads * m * latent, self.cfg.general_latent_dim], 1)
+        attentions = [[head.attention(d) for head in self.heads] for d in ds]  # per head [(B,) J, M]
+        fold = [d.dim() == 2 and o.shape[1] < m and o.shape[0] * (1 - o.shape[1] / m) > o.shape[1] for d, o in zip(ds, joint_obs)]
+        folded: list[torch.Tensor] = []
+        if any(fold):  # [heads, sum J, M] @ [heads, M, L * out], split back per segment
+            w_by_head = w.view(-1, heads, m, latent).permute(1, 2, 3, 0).reshape(heads, m, -1)
+            k = torch.cat([torch.stack(a) for a, f in zip(attentions, fold) if f], 1) @ w_by_head
+            folded = list(k.split([o.shape[1] for o, f in zip(joint_obs, fold) if f], 1))
+        projected, states = [], []
+        for attention, o, mask, f in zip(attentions, joint_obs, masks, fold):
+            state = [F.elu(head.state(o)) for head in self.heads]  # [B, J, L] each
+            weighted = state if mask is None else [s * mask.to(o.dtype)[..., None] for s in state]
+            if f:
+                projected.append(torch.stack(weighted, 1).flatten(1) @ folded.pop(0).reshape(-1, w.shape[0]))
+            else:
+                equation = "jm,bjl->bml" if attention[0].dim() == 2 else "bjm,bjl->bml"
+                pooled = torch.cat([torch.einsum(equation, a, s).flatten(1) for a, s in zip(attention, weighted)], -1)
+                projected.append(pooled @ w.T)
+            states.append(torch.cat(state, -1))
+        x = torch.cat(projected) + F.linear(self.general(general_obs), w_general, first.bias)
+        for layer in list(self.core)[1:]:
+            x = layer(x)
+        return x, states
 
     def _decode(self, z: torch.Tensor, states: torch.Tensor, d: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
         c, s = self.cfg.core_dims[-1], self.cfg.heads * self.cfg.joint_latent_dim
@@ -110,8 +136,8 @@ class URMA(nn.Module):
         self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(z_action [B, core], joint-state latents [B, J, heads * 8])."""
-        pooled, states = self._pool(d, joint_obs, mask)
-        return self.core(torch.cat([pooled, self.general(general_obs)], -1)), states
+        z, [states] = self._encode_segments([d], [joint_obs], general_obs, [mask])
+        return z, states
 
     def forward(
         self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
@@ -132,12 +158,11 @@ class URMA(nn.Module):
         as in a one-robot batch, and the core MLP runs once on all rows together; nothing is padded.
         The same numbers as `forward` on each segment alone.
         """
-        parts = [self._pool(d, o, None) for d, o in zip(ds, joint_obs)]
-        z = self.core(torch.cat([torch.cat([p for p, _ in parts]), self.general(torch.cat(general_obs))], -1))
+        z, states = self._encode_segments(list(ds), list(joint_obs), torch.cat(general_obs), [None] * len(ds))
         out, start = [], 0
-        for (pooled, states), d in zip(parts, ds):
-            out.append(self._decode(z[start : start + len(pooled)], states, d, None))
-            start += len(pooled)
+        for segment, d in zip(states, ds):
+            out.append(self._decode(z[start : start + len(segment)], segment, d, None))
+            start += len(segment)
         return out
 
     def action_log_std(self, d: torch.Tensor) -> torch.Tensor:
