@@ -48,13 +48,13 @@ def resample_parameters(env: EnvView) -> None:
     env.dr.resample(ids, env.curriculum[ids])
 
 
-def push(env: EnvView) -> bool:
-    """Add a random trunk velocity to each env with `push_probability`; True if any env was pushed."""
+def push(env: EnvView) -> torch.Tensor:
+    """Add a random trunk velocity to each env with `push_probability`; the pushed envs' ids."""
     r, sim = env.cfg.randomization, env.sim
     ids = (env.rand(env.num_envs) < r.push_probability).nonzero().flatten()
     if len(ids) == 0:
-        return False
+        return ids
     kick = env.uniform(len(ids), 3) * r.push_velocity[1] * env.curriculum[ids, None]
     sim_ids = ids.to(sim.device)
     sim.qvel[sim_ids, 0:3] += kick.to(sim.device, sim.qvel.dtype)
-    return True
+    return ids

@@ -26,7 +26,7 @@ from genbot.envs.config import EnvConfig
 from genbot.envs.curriculum import xy_tracking_error
 from genbot.envs.randomization import DomainRandomization
 from genbot.envs.scene import Scene, build_scene
-from genbot.envs.state import read_state
+from genbot.envs.state import read_state, update_state
 from genbot.generate.robot import RobotModel
 from genbot.sim import make_sim
 
@@ -181,30 +181,30 @@ class LocomotionEnv(VecEnv):
         self._reset(done_ids)
         events.resample_parameters(self)
         commands.resample_some(self)
-        pushed = events.push(self)
-        if len(done_ids) or pushed:  # the state changed after the physics step: read it again
-            s = read_state(self)
+        changed = torch.cat([done_ids, events.push(self)]).unique()
+        if len(changed):  # these envs' state changed after the physics step: read their rows again
+            s = update_state(self, s, changed)
         self._state = s
         self._obs = observations.observe(self)
         return self._obs, reward, dones, extras
 
     def _log(self, terms, done_ids, truncated, bad, airborne_pairs) -> dict[str, float]:
+        """The step's logged means, each group reduced in one stacked operation (a mean per term
+        per step was a tenth of the env's own cost)."""
         for name, value in terms.items():
             self.episode_terms[name] += value
-        log = {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}
-        shares = airborne_pairs.float().mean(0)  # the gait, at any curriculum (T15's logged value is scaled by c)
-        log.update({f"/gait/pair_airborne_{i}": float(v) for i, v in enumerate(shares)})
+        means = lambda rows: torch.stack(rows).float().mean(1).tolist()  # noqa: E731
+        log = dict(zip((f"/reward/{k}" for k in terms), means(list(terms.values()))))
+        # the gait, at any curriculum (T15's logged value is scaled by c)
+        log.update({f"/gait/pair_airborne_{i}": v for i, v in enumerate(airborne_pairs.float().mean(0).tolist())})
         log["/env/curriculum"] = float(self.curriculum.mean())
         log["/env/nonfinite_resets"] = float(bad.sum())
         if len(done_ids):
-            length = self.episode_steps[done_ids].float()
-            log["/episode/return"] = float(self.episode_return[done_ids].mean())
-            log["/episode/length"] = float(length.mean())
-            log["/episode/timeout_fraction"] = float(truncated[done_ids].float().mean())
-            log["/episode/xy_tracking_error"] = float(curriculum.episode_tracking_error(self, done_ids).mean())
-            for name, value in self.episode_terms.items():
-                if name in terms:
-                    log[f"/episode_reward/{name}"] = float(value[done_ids].mean())
+            episode = {"/episode/return": self.episode_return[done_ids], "/episode/length": self.episode_steps[done_ids].float(),
+                       "/episode/timeout_fraction": truncated[done_ids].float(),
+                       "/episode/xy_tracking_error": curriculum.episode_tracking_error(self, done_ids)}
+            episode.update({f"/episode_reward/{name}": value[done_ids] for name, value in self.episode_terms.items() if name in terms})
+            log.update(zip(episode, means(list(episode.values()))))
         return log
 
     # ---------------------------------------------------------------- views

@@ -24,11 +24,13 @@ def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) 
     )
 
 
-def read_state(env: EnvView) -> dict[str, torch.Tensor]:
+def read_state(env: EnvView, ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """Joint and trunk state in the trunk frame, contacts (a body touches when its contact sensor
-    reads > 1 N, as released) and the feet's lateral positions."""
+    reads > 1 N, as released) and the feet's lateral positions; of every env, or of the envs `ids`
+    only (every quantity is per env, so their rows are the same numbers either way)."""
     sim, scene = env.sim, env.scene
-    get = lambda t: t.to(env.device, torch.float32)  # noqa: E731
+    rows = slice(None) if ids is None else ids.to(sim.device)
+    get = lambda t: t[rows].to(env.device, torch.float32)  # noqa: E731
     qpos, qvel = get(sim.qpos), get(sim.qvel)
     quat = qpos[:, 3:7]
     sensors = get(sim.sensordata)
@@ -38,7 +40,7 @@ def read_state(env: EnvView) -> dict[str, torch.Tensor]:
     feet = blocks[:, scene.foot_slots]
     nonfoot = touching.clone()
     nonfoot[:, scene.foot_slots] = False
-    gravity = quat_rotate_inverse(quat, env.down)
+    gravity = quat_rotate_inverse(quat, env.down[: len(quat)])
     xpos = get(sim.xpos)
     feet_local = quat_rotate_inverse(quat, xpos[:, scene.feet] - xpos[:, scene.trunk : scene.trunk + 1])
     return {
@@ -57,3 +59,10 @@ def read_state(env: EnvView) -> dict[str, torch.Tensor]:
         "self_contact": sensors[:, scene.self_sensor_adr] > 0,
         "feet_y": feet_local[..., 1],
     }
+
+
+def update_state(env: EnvView, state: dict[str, torch.Tensor], ids: torch.Tensor) -> dict[str, torch.Tensor]:
+    """`state` with the rows `ids` read again (after resets and pushes changed those envs), as new
+    tensors: the old ones may be held elsewhere (the last step's contacts and joint velocities)."""
+    fresh = read_state(env, ids)
+    return {k: v.index_put((ids,), fresh[k]) for k, v in state.items()}
