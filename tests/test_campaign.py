@@ -117,3 +117,44 @@ def test_an_expert_below_the_gate_trains_on_and_replaces_its_entry(tmp_path):
     assert [r["status"] for r in read_jsonl(tmp_path / "work" / "tasks.jsonl")] == ["trained", "trained"]
     run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
     assert len(read_jsonl(tmp_path / "work" / "tasks.jsonl")) == 2  # no third chance
+
+
+def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_machine(tmp_path):
+    """The first 2 iterations ran elsewhere: only the zoo (actor + training state) came along. The
+    campaign rebuilds the run from the entry and continues it to 4, not from scratch; the state
+    file is dropped once training is final, and a corrupted one is refused by its hash."""
+    import torch
+
+    from genbot.errors import GenbotError
+    from genbot.experts.fanout import run_experts
+    from genbot.io import read_json
+    from genbot.resources import StageResources
+    from genbot.study.campaign import run_campaign
+    from genbot.zoo import store
+    from genbot.zoo import training_state
+
+    plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
+                        "expert_extend_to": 4})
+    elsewhere = tmp_path / "elsewhere"
+    run_experts(["quadruped/11"], elsewhere, plan.expert_preset, StageResources(), iterations=2, num_envs=plan.expert_envs,
+                overrides={"seed": plan.expert_seed})
+    run = elsewhere / "quadruped" / "0011"
+    entry = store.add_expert(run, tmp_path / "zoo", envs=8, training_state=True)
+    saved = torch.load(run / "latest.pt", weights_only=False)
+    stored = training_state.load(entry.folder / training_state.STATE_FILE)
+    assert stored["iter"] == saved["iter"] == 1 and set(stored["optimizer_state_dict"]["state"]) == set(saved["optimizer_state_dict"]["state"])
+    for part in ("actor_state_dict", "critic_state_dict"):
+        assert all(torch.equal(stored[part][k], saved[part][k]) for k in saved[part])
+
+    run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
+    metrics = read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")
+    assert metrics["resumed_at"] == 2 and metrics["iterations"] == 4 and metrics["restored_from"] == entry.id
+    final = store.get(entry.id, tmp_path / "zoo")
+    assert final.data["iterations"] == 4 and training_state.STATE_FILE not in final.data["files"]
+    assert not (final.folder / training_state.STATE_FILE).exists() and final.data["train_seconds"] > entry.data["train_seconds"]
+
+    again = store.add_expert(run, tmp_path / "zoo2", envs=8, training_state=True)
+    state_file = again.folder / training_state.STATE_FILE
+    state_file.write_bytes(state_file.read_bytes()[:-8] + b"\0" * 8)
+    with pytest.raises(GenbotError, match="does not match its recorded sha256"):
+        store.restore_run(again.id, tmp_path / "restored", tmp_path / "zoo2")

@@ -658,7 +658,7 @@ def cmd_zoo_add_expert(args: argparse.Namespace) -> None:
     from genbot.zoo import add_expert
 
     for run in args.runs:
-        e = add_expert(run, args.zoo, dtype=args.dtype, replace=args.replace)
+        e = add_expert(run, args.zoo, dtype=args.dtype, replace=args.replace, training_state=args.training_state)
         ev = e.data["evaluation"]
         print(f"{e.id}: {ev['mean_return']:.2f} +- {ev['stderr']:.2f} ({ev['fall_fraction']:.0%} fell) -> {e.folder}")
 
@@ -929,6 +929,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("runs", nargs="+", type=Path, help="expert run folders")
     q.add_argument("--dtype", default="float16", choices=("float16", "float32"))
     q.add_argument("--replace", action="store_true", help="overwrite an existing entry")
+    q.add_argument("--training-state", action="store_true",
+                   help="also keep the full PPO state (about 5 MB), so that a study can continue this expert's training on another machine")
     q.set_defaults(func=cmd_zoo_add_expert)
     q = zoo_parser("add-student", "store a distilled student (safetensors + ONNX)")
     q.add_argument("run", type=Path, help="distillation folder (with best.pt)")

@@ -162,9 +162,12 @@ def train_expert(
     torch.manual_seed(cfg.seed)
     env = LocomotionEnv(robot, env_cfg)
     runner = make_runner(env, cfg, device, verbose)
-    start, earlier_seconds = 0, 0.0
-    if resume and (out / "metrics.json").is_file():  # a finished run asked to go on: its wall time so far counts
-        earlier_seconds = float(read_json(out / "metrics.json").get("wall_seconds", 0.0))
+    start = 0
+    # A finished run asked to go on: its wall time so far counts, and a run rebuilt from the zoo
+    # (`zoo.restore_run`, no progress rows before it) keeps its earlier training seconds.
+    earlier = read_json(out / "metrics.json") if resume and (out / "metrics.json").is_file() else {}
+    earlier_seconds = float(earlier.get("wall_seconds", 0.0))
+    restored = {k: earlier[k] for k in ("train_seconds_restored", "restored_from") if k in earlier}
     if resume and latest.exists():
         state = load_checkpoint(latest, device)
         start = int(state["iter"]) + 1
@@ -236,6 +239,7 @@ def train_expert(
         "wall_seconds": earlier_seconds + time.monotonic() - began,
         "final_train_return": returns[-1] if returns else None,
         "final_curriculum": float(env.curriculum.mean()),
+        **restored,
     }
     atomic_write_json(out / "metrics.json", metrics)
     return metrics

@@ -144,7 +144,11 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         if row["status"].startswith("failed"):
             log(f"  {row['robot']}: {row['status']}")
             return
-        entry = store.add_expert(work.expert(row["robot"]), root, envs=plan.expert_eval_envs, replace=True)
+        run = work.expert(row["robot"])
+        second_chance = plan.expert_extend_to is not None and read_json(run / "metrics.json")["iterations"] < plan.expert_extend_to
+        entry = store.add_expert(run, root, envs=plan.expert_eval_envs, replace=True, training_state=second_chance)
+        if second_chance and expert_return(entry) >= plan.gate:
+            entry = store.drop_training_state(entry.id, root)
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
     def train(ids: list[str], iterations: int, what: str) -> None:
@@ -155,7 +159,13 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
 
     train([r for r in todo if not (root / store.expert_id(r) / store.ENTRY).is_file()], plan.expert_iterations, "training")
     if plan.expert_extend_to is not None:
-        train([r for r in todo if _extendable(plan, root, r)], plan.expert_extend_to, "below the gate, training on")
+        from genbot.experts.train import training_complete  # torch: not at import (the CLI's parser reads this module)
+
+        extend = [r for r in todo if _extendable(plan, root, r)]
+        for r in extend:  # continued from the zoo's training state where this machine lacks the run
+            if not training_complete(work.expert(r)) and store.restore_run(store.expert_id(r), work.expert(r), root):
+                log(f"  {store.expert_id(r)}: training state restored from the zoo")
+        train(extend, plan.expert_extend_to, "below the gate, training on")
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")

@@ -2,7 +2,8 @@
 
 Layout (one folder per entry; adding an expert is one commit of its folder):
 
-    zoo/expert/<class>/<index:04d>/actor.safetensors + entry.json
+    zoo/expert/<class>/<index:04d>/actor.safetensors + entry.json (+ state.safetensors while a
+        below-gate expert's training may still go on: `training_state`)
     zoo/student/<name>/urma.safetensors + urma.onnx + entry.json
 
 An entry's id is its folder relative to the zoo (`expert/quadruped/0011`); commands take it as

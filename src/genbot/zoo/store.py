@@ -13,7 +13,7 @@ from genbot.errors import GenbotError
 from genbot.experts.config import PRESETS
 from genbot.generate.variants import RobotId
 from genbot.host import machine_line, project_commit
-from genbot.io import atomic_dir, atomic_write_json, read_json, read_jsonl
+from genbot.io import atomic_dir, atomic_torch_save, atomic_write_json, read_json, read_jsonl
 
 PREFIX = "zoo:"
 ENTRY = "entry.json"
@@ -172,13 +172,16 @@ def _target(root: Path, entry_id: str, dtype: str, replace: bool):
 
 
 def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs: int = EVAL_ENVS, seed: int = EVAL_SEED,
-               replace: bool = False) -> Entry:
-    """Store a finished expert run: its actor as safetensors, evaluated from the stored file."""
+               replace: bool = False, training_state: bool = False) -> Entry:
+    """Store a finished expert run: its actor as safetensors, evaluated from the stored file; with
+    `training_state`, also its full PPO state (`training_state.STATE_FILE`, about 5 MB), so that
+    `restore_run` can continue its training on another machine."""
 
     from genbot.experts.evaluate import evaluate
     from genbot.experts.policy import ExpertPolicy, export_actor
-    from genbot.experts.train import training_complete
+    from genbot.experts.train import LATEST, load_checkpoint, training_complete
     from genbot.generate.importer import import_robot
+    from genbot.zoo import training_state as training_state_file
 
     root = Path(root or default_root())
     run = Path(run)
@@ -198,15 +201,54 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
             "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"),
             "iterations": metrics["iterations"], "env_steps": metrics["env_steps"],
             "wall_seconds": metrics["wall_seconds"],
-            "train_seconds": sum(r.get("/perf/collect_s", 0.0) + r.get("/perf/update_s", 0.0) for r in progress),
+            "train_seconds": metrics.get("train_seconds_restored", 0.0)
+            + sum(r.get("/perf/collect_s", 0.0) + r.get("/perf/update_s", 0.0) for r in progress),
             "machine": config.get("machine") or _this_machine(),
             "evaluation": evaluation_record(result, envs, seed),
             "final_train_return": metrics.get("final_train_return"), "final_curriculum": metrics.get("final_curriculum"),
             "config": config, "commit": config.get("commit") or project_commit(), "dtype": meta["dtype"],
             "files": {ACTOR: _file_record(tmp / ACTOR)}, "added": _now(),
         }
+        if training_state:
+            training_state_file.save(load_checkpoint(run / LATEST), tmp / training_state_file.STATE_FILE)
+            data["files"][training_state_file.STATE_FILE] = _file_record(tmp / training_state_file.STATE_FILE)
         atomic_write_json(tmp / ENTRY, data)
     return _read_entry(folder, entry_id)
+
+
+def restore_run(entry_id: str, run: Path, root: Path | None = None) -> bool:
+    """Rebuild an expert's finished run folder from its zoo entry's training state (checkpoint,
+    config, metrics), so that `train-expert --resume` continues it; False if the entry keeps no
+    training state. The earlier iterations' progress rows are not kept: their training seconds are."""
+    from genbot.experts.train import LATEST
+    from genbot.zoo import training_state as training_state_file
+
+    entry = get(entry_id, root)
+    if training_state_file.STATE_FILE not in entry.data["files"]:
+        return False
+    check_files(entry)
+    state = training_state_file.load(entry.folder / training_state_file.STATE_FILE)
+    run.mkdir(parents=True, exist_ok=True)
+    atomic_torch_save(run / LATEST, state)
+    atomic_write_json(run / "config.json", entry.data["config"])
+    atomic_write_json(run / "metrics.json", {
+        "robot": entry.data["robot"], "iterations": entry.data["iterations"], "env_steps": entry.data["env_steps"],
+        "wall_seconds": entry.data["wall_seconds"], "train_seconds_restored": entry.data["train_seconds"],
+        "restored_from": entry.id,
+    })
+    return True
+
+
+def drop_training_state(entry_id: str, root: Path | None = None) -> Entry:
+    """The entry without its training state (an expert that passed the gate trains no further)."""
+    from genbot.zoo import training_state as training_state_file
+
+    entry = get(entry_id, root)
+    if training_state_file.STATE_FILE in entry.data["files"]:
+        data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != training_state_file.STATE_FILE}}
+        atomic_write_json(entry.folder / ENTRY, data)
+        (entry.folder / training_state_file.STATE_FILE).unlink()
+    return get(entry_id, root)
 
 
 def _this_machine() -> str:
