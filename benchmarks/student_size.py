@@ -1,0 +1,79 @@
+"""Benchmark: the `cpu` URMA against the paper-size URMA as the CPU study's student (issue 26).
+
+Both students are made by the study's own code (`study.campaign.train_student`) from the same
+demonstrations of the given zoo experts, with the `cpu-quadruped` plan's schedule (collection,
+offline distillation, seed) and evaluated under its protocol on its 24 test quadrupeds and on the
+experts' own robots; only the plan's `model` differs. Prints, per size: distillation wall time and
+samples/s, the mean held-out return, the mean on the training robots and its ratio to the
+experts' own; then the held-out difference (paper - cpu) with a 95 % interval from a paired
+bootstrap over test robots, and each test robot's pair of returns.
+Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--work DIR] [--json F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from genbot.host import machine_line
+from genbot.io import read_json, read_jsonl
+from genbot.resources import Resources
+from genbot.study.campaign import CurveStudent, expert_return, train_student
+from genbot.study.layout import StudyLayout
+from genbot.study.plan import COUNT_PLANS
+from genbot.zoo import store
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("robots", nargs="+", help="training robots with zoo experts, e.g. quadruped/11")
+    parser.add_argument("--plan", default="cpu-quadruped")
+    parser.add_argument("--work", help="work folder (demonstrations, students, evaluations; reused when run again)")
+    parser.add_argument("--json", help="also write the figures here")
+    args = parser.parse_args()
+    base = COUNT_PLANS[args.plan]
+    zoo = store.default_root()
+    experts = {r: expert_return(store.get(store.expert_id(r), zoo)) for r in args.robots}
+    print(machine_line())
+    print(f"plan {base.name}: {base.distill_epochs} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
+          f"{base.collect_steps} x {base.collect_envs} demonstration steps per robot; evaluation {base.eval_envs} envs x {base.eval_steps} steps")
+    print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
+    work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
+    student = CurveStudent("size", len(args.robots), 0, tuple(args.robots))
+    results = {}
+    for size in ("cpu", "paper"):
+        plan = replace(base, model=size)
+        layout = StudyLayout(work)
+        entry = train_student(plan, student, zoo, work / "zoo", layout, largest=False, resources=Resources())
+        folder = str(layout.student(student.key(plan)))
+        seconds = sum(row["seconds"] for row in read_jsonl(work / "tasks.jsonl") if row["stage"] == "distill" and row.get("out") == folder)
+        history = read_json(Path(folder) / "metrics.json")["history"]
+        test = {r: v["mean_return"] for r, v in entry.data["evaluation"]["test"].items()}
+        train = {r: v["mean_return"] for r, v in entry.data["evaluation"]["train"].items()}
+        results[size] = {"test": test, "train": train, "seconds": seconds,
+                         "samples_per_second": float(np.mean([h["samples_per_second"] for h in history]))}
+        own = float(np.mean(list(experts.values())))
+        print(f"{size:5s} URMA: distillation {seconds:5.0f} s, {results[size]['samples_per_second']:6.0f} samples/s; "
+              f"held-out mean {np.mean(list(test.values())):.2f}; own robots {np.mean(list(train.values())):.2f} = "
+              f"{np.mean(list(train.values())) / own:.2f}x the experts' {own:.2f}", flush=True)
+    robots = list(results["cpu"]["test"])
+    diff = np.array([results["paper"]["test"][r] - results["cpu"]["test"][r] for r in robots])
+    rng = np.random.default_rng(0)
+    boots = [diff[rng.integers(0, len(diff), len(diff))].mean() for _ in range(10_000)]
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    print(f"held-out paper - cpu: {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, paired bootstrap over {len(robots)} test robots)")
+    for r in robots:
+        print(f"  {r:15s} cpu {results['cpu']['test'][r]:6.2f}  paper {results['paper']['test'][r]:6.2f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine_line(), "experts": experts, "results": results,
+                       "difference": {"mean": float(diff.mean()), "ci95": [float(lo), float(hi)]}}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
