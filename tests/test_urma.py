@@ -18,7 +18,7 @@ from genbot.experts.train import train_expert
 from genbot.generate.importer import import_robot
 from genbot.io import read_jsonl
 from genbot.policy.urma import URMA, pad_batch, parameter_count
-from genbot.policy.config import URMAConfig
+from genbot.policy.config import URMA_PRESETS, URMAConfig
 
 SMALL = URMAConfig(mask_dim=16, joint_latent_dim=4, general_latent_dim=16, core_dims=(64, 32, 32), action_description_dim=32, decoder_dim=32)
 
@@ -129,14 +129,17 @@ def demos(tmp_path_factory):
     return files
 
 
-@pytest.mark.parametrize("mode", ["per-robot", "mixed"])
-def test_distillation_lowers_validation_loss(demos, tmp_path, mode):
+@pytest.mark.parametrize("mode,size", [("per-robot", "small"), ("mixed", "small"), ("per-robot", "cpu")])
+def test_distillation_lowers_validation_loss(demos, tmp_path, mode, size):
+    """Both batching modes, and the CPU study's own student size (`cpu`: its quadruped segments of
+    16-32 rows take the folded first layer, the 18-joint hexapod's the plain one)."""
+    model = SMALL if size == "small" else URMA_PRESETS[size]
     cfg = DistillConfig(mode=mode, epochs=4, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4,
-                        repeat=1, val_steps=10, learning_rate=1e-3, model=SMALL)
+                        repeat=1, val_steps=10, learning_rate=1e-3, model=model)
     robots = open_robots(demos)
     val = SliceLoader(robots, make_slices(robots, "val", 10, 8, 10), "per-robot", 64, 4, 1, shuffle=False)
     torch.manual_seed(cfg.seed)
-    before = evaluate_loss(URMA(SMALL), val, "cpu")
+    before = evaluate_loss(URMA(model), val, "cpu")
     metrics = distill(demos, tmp_path / mode, cfg)
     assert metrics["best_val_loss"] < 0.7 * (sum(before.values()) / len(before))
     assert (tmp_path / mode / "best.pt").is_file() and (tmp_path / mode / "latest.pt").is_file()
