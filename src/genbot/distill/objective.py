@@ -28,20 +28,19 @@ def batch_loss(net: nn.Module, b: Batch | MixedBatch) -> torch.Tensor:
 
 
 def window_loss(net: nn.Module, window: Sequence[Batch | MixedBatch]) -> torch.Tensor:
-    """The loss of one optimizer step: the mean of its mini-batches' losses, as accumulating their
-    gradients would give. One-robot mini-batches (the paper's per-robot accumulation of 8) run as
-    the segments of one forward pass (`URMA.forward_segments`), one segment per robot: one core
-    pass over all their rows instead of 8 small ones, the same gradient to float rounding."""
+    """The loss of one optimizer step: one batch's (a mixed batch), or the mean of its one-robot
+    mini-batches' losses, as accumulating their gradients would give (the paper's per-robot
+    accumulation of 8). Those run as the segments of one forward pass (`URMA.forward_segments`),
+    one segment per robot: one core pass over all their rows instead of 8 small ones, the same
+    gradient to float rounding."""
     if len(window) == 1:
         return batch_loss(net, window[0])
-    if all(isinstance(b, Batch) and b.mask is None and b.d.dim() == 2 and b.robot is not None for b in window):
-        robots = list(dict.fromkeys(b.robot for b in window))  # one segment per robot, its mini-batches' rows together
-        parts = [[b for b in window if b.robot == r] for r in robots]
-        preds = net([p[0].d for p in parts], [torch.cat([b.joint_obs for b in p]) for p in parts],
-                    [torch.cat([b.general_obs for b in p]) for p in parts])
-        rows = [y.split([len(b) for b in p]) for y, p in zip(preds, parts)]
-        return sum(masked_mse(y, b.actions, None) for r, p in zip(rows, parts) for y, b in zip(r, p)) / len(window)
-    return sum(batch_loss(net, b) for b in window) / len(window)
+    robots = list(dict.fromkeys(b.robot for b in window))
+    parts = [[b for b in window if b.robot == r] for r in robots]
+    preds = net([p[0].d for p in parts], [torch.cat([b.joint_obs for b in p]) for p in parts],
+                [torch.cat([b.general_obs for b in p]) for p in parts])
+    rows = [y.split([len(b) for b in p]) for y, p in zip(preds, parts)]
+    return sum(masked_mse(y, b.actions, None) for r, p in zip(rows, parts) for y, b in zip(r, p)) / len(window)
 
 
 def adamw(model: nn.Module, learning_rate: float, weight_decay: float, betas: tuple[float, float] = (0.9, 0.999)) -> torch.optim.AdamW:
