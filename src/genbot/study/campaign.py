@@ -304,6 +304,9 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
                 return [{"error": f"clips not rendered ({type(e).__name__}: {str(e).splitlines()[0][:160]})"}]
         made.append({"label": label, "robot": Path(robot).name if label.startswith("transfer") else robot, "student": entries[name].id,
                      "mean_return": mean_return, "file": f"clips/{path.name}"})
+    for stale in (out / "clips").glob("*"):  # an earlier largest student's clips and records: the report shows this one's
+        if not stale.name.startswith(f"{name}_"):
+            stale.unlink()
     return made
 
 
