@@ -119,9 +119,14 @@ def expert_return(entry: store.Entry) -> float:
     return float(entry.data["evaluation"]["mean_return"])
 
 
+def _in_zoo(root: Path, rid: str) -> bool:
+    """Whether the zoo holds an expert entry for `rid`."""
+    return (root / store.expert_id(rid) / store.ENTRY).is_file()
+
+
 def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     """Whether the zoo's expert for `rid` is below the gate with its second chance still to come."""
-    if plan.expert_extend_to is None or not (root / store.expert_id(rid) / store.ENTRY).is_file():
+    if plan.expert_extend_to is None or not _in_zoo(root, rid):
         return False
     entry = store.get(store.expert_id(rid), root)
     return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
@@ -134,7 +139,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     one of them below the gate on to `expert_extend_to` iterations. Each is added to the zoo as it
     finishes, an extended one in place of its first entry (a stop after any expert leaves a usable zoo)."""
     robots = plan.robot_ids(plan.train)
-    pending = [r for r in robots if not (root / store.expert_id(r) / store.ENTRY).is_file() or _extendable(plan, root, r)]
+    pending = [r for r in robots if not _in_zoo(root, r) or _extendable(plan, root, r)]
     todo = pending if max_experts is None else pending[:max_experts]
     if not todo:
         return
@@ -157,7 +162,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
             run_experts(ids, work.experts, plan.expert_preset, resources.experts, iterations=iterations,
                         num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
 
-    train([r for r in todo if not (root / store.expert_id(r) / store.ENTRY).is_file()], plan.expert_iterations, "training")
+    train([r for r in todo if not _in_zoo(root, r)], plan.expert_iterations, "training")
     if plan.expert_extend_to is not None:
         from genbot.experts.train import training_complete  # torch: not at import (the CLI's parser reads this module)
 
