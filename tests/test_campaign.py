@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from genbot.study.campaign import CurveStudent, design, draw_subsets
-from genbot.study.campaign_report import bootstrap, verdict
+from genbot.study.campaign_report import bootstrap, by_trait, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
 from conftest import ROBOTS
@@ -55,6 +55,18 @@ def test_the_fit_sees_a_rising_curve_and_a_flat_one():
     assert verdict(bootstrap({1: rising[1], 3: rising[3]}, 0), [1, 3], 3).startswith("inconclusive")
 
 
+def test_test_returns_are_grouped_by_trait_beside_the_pool_that_shares_it():
+    per_robot = [{"robot": r, "knees": k, "limit": lim, "zero_action": 0.1, "n3": v, "n1": v / 2, "n3_fall_fraction": 0.5}
+                 for r, k, lim, v in [("a", 1, "none", 20.0), ("b", 1, "front_left_0.2", 10.0), ("c", 2, "rear_left_0.6", 2.0)]]
+    pool = [{"knees": 1, "limit": "none"}, {"knees": 1, "limit": "none"}, {"knees": 3, "limit": "rear_left_0.6"}]
+    groups = {(g["trait"], g["value"]): g for g in by_trait(per_robot, pool)}
+    assert groups[("knees", 1)] == {"trait": "knees", "value": 1, "test_robots": 2, "passed_experts": 2, "zero_action": 0.1,
+                                    "n3": 15.0, "n1": 7.5}
+    assert groups[("knees", 2)]["passed_experts"] == 0 and groups[("knees", 2)]["n3"] == 2.0  # a knee count the pool never shows
+    assert groups[("knee limit", "limited")]["test_robots"] == 2 and groups[("knee limit", "limited")]["passed_experts"] == 1
+    assert set(groups) == {("knees", 1), ("knees", 2), ("knee limit", "none"), ("knee limit", "limited")}
+
+
 @pytest.mark.slow
 def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps(MINI))
@@ -81,6 +93,8 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
         assert (tmp_path / "report" / name).stat().st_size > 0
     report = (tmp_path / "report/report.md").read_text()
     assert "Verdict: inconclusive" in report
+    assert "## Reading the result" in report and "Expert quality: 2 of 2 experts passed" in report and "## Test robots by trait" in report
+    assert {g["trait"] for g in summary["by_trait"]} == {"knees", "knee limit"}
     clips = summary["clips"]
     assert [c["label"] for c in clips][:2] == ["best", "worst"] and all((tmp_path / "report" / c["file"]).is_file() for c in clips)
     if transfer:

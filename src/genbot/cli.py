@@ -414,9 +414,10 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
         if not getattr(policy, "robot", None):
             raise GenbotError(f"expert {spec}: does not name its robot (online distillation needs an expert run or zoo entry)")
         names.append(policy.robot)
+    init = _urma(args.init).model if args.init else None
     cfg = DaggerConfig(rounds=args.rounds, num_envs=args.envs, steps_per_round=args.steps_per_round, beta_rounds=args.beta_rounds,
                        passes=args.passes, learning_rate=args.lr, eval_every=args.eval_every, seed=args.seed,
-                       model=URMA_PRESETS[args.model])
+                       model=init.cfg if init is not None else URMA_PRESETS[args.model])
     console = _console()
     console.print(f"online distillation (DAgger) of {len(names)} experts, {cfg.rounds} rounds -> {args.out}")
     with _progress(console, "dagger") as progress:
@@ -426,7 +427,7 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
             val = f"  val return {row['val_return']:.2f}" if "val_return" in row else ""
             progress.update(task, completed=row["round"] + 1, status=f"beta {row['beta']:.2f} loss {row['loss']:.4f}{val}")
 
-        metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update)
+        metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update, init=init)
     console.print(f"best validation return {metrics['best_val_return']:.2f} in {metrics['wall_seconds']:.0f} s; student {args.out / 'best.pt'}")
 
 
@@ -829,7 +830,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--passes", type=POSITIVE_FLOAT, default=DaggerConfig.passes, help="gradient samples per round / new samples")
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DaggerConfig.learning_rate)
     p.add_argument("--eval-every", type=POSITIVE, default=DaggerConfig.eval_every)
-    p.add_argument("--model", default="paper", choices=tuple(URMA_PRESETS), help="student size (genbot.policy.config.URMA_PRESETS)")
+    p.add_argument("--model", default="paper", choices=tuple(URMA_PRESETS),
+                   help="student size (genbot.policy.config.URMA_PRESETS); a warm start brings its own")
+    p.add_argument("--init", metavar="STUDENT", help="warm start: a zoo student id or URMA checkpoint (e.g. offline cloning's best.pt)")
     p.add_argument("--seed", type=COUNT, default=DaggerConfig.seed)
     p.set_defaults(func=cmd_distill_online)
 

@@ -5,6 +5,9 @@ that drifts from it meets states nobody labelled and falls. Here every round rol
 robot's env out for `steps_per_round` steps, at the evaluation's curriculum 1, under a per-env
 mix of policies: with probability beta the expert's action is executed, otherwise the student's
 (beta falls linearly from 1 to 0 over `beta_rounds`; round 0 is therefore plain cloning data).
+A warm start (`init`, a student from offline cloning) begins where cloning stopped: the early
+student's falls, whose expert labels are large and erratic, are then mostly skipped, and with
+`beta_rounds` 0 the student drives from the first round.
 Every visited state is stored with the expert's action (its clipped mean, as in the demonstration
 files) in a per-robot ring buffer that aggregates the rounds (DAgger's dataset aggregation,
 bounded by `buffer_per_robot`), and the student takes `passes` x (new samples) gradient samples
@@ -66,9 +69,10 @@ def _general(u: dict[str, torch.Tensor]) -> torch.Tensor:
 
 def dagger(
     robots: list[tuple[str, RobotModel]], experts: list, out: Path, cfg: DaggerConfig = DaggerConfig(),
-    on_round: Callable[[dict[str, Any]], None] | None = None,
+    on_round: Callable[[dict[str, Any]], None] | None = None, init: URMA | None = None,
 ) -> dict[str, Any]:
-    """Distil `experts` (one Policy per robot, same order) into one URMA by DAgger; give the metrics."""
+    """Distil `experts` (one Policy per robot, same order) into one URMA by DAgger, starting from
+    `init`'s weights where given (its size must be `cfg.model`); give the metrics."""
     if len(robots) != len(experts) or not robots:
         raise GenbotError("online distillation: give one expert per training robot")
     out = Path(out)
@@ -82,12 +86,17 @@ def dagger(
     rings = [_Ring(cfg.buffer_per_robot, env.num_actions) for env in envs]
     descriptors = [env.urma_observations()["joint_descriptors"] for env in envs]
     model = URMA(cfg.model)
+    if init is not None:
+        if init.cfg != cfg.model:
+            raise GenbotError(f"online distillation: the warm start is a {init.cfg} URMA, the schedule asks for {cfg.model}")
+        model.load_state_dict(init.state_dict())
     optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay)
     new_per_round = cfg.num_envs * cfg.steps_per_round * len(robots)
     updates_per_round = max(1, round(cfg.passes * new_per_round / (cfg.batch_size * cfg.accumulation)))
     total_updates = updates_per_round * cfg.rounds
     names = [name for name, _ in robots]
-    meta = {"robots": names, "config": cfg.to_dict(), "model_config": cfg.model.to_dict(), "method": "dagger"}
+    meta = {"robots": names, "config": cfg.to_dict(), "model_config": cfg.model.to_dict(), "method": "dagger",
+            "warm_start": init is not None}
     history: list[dict[str, Any]] = []
     best, step, began = -math.inf, 0, time.perf_counter()
     sample_seconds = train_seconds = 0.0

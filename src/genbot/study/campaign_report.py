@@ -23,6 +23,8 @@ from genbot.study.report import fit_power_law
 
 BOOTSTRAP = 1000
 FLAT = 0.1
+UNWALKED = 2.0
+"""A test robot on which every student scores below this (of 60) is one no student walks."""
 
 
 def _robot_traits(rid: str) -> dict[str, Any]:
@@ -117,9 +119,11 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
             falls = [entries[s.name].data["evaluation"]["test"][t]["fall_fraction"] for s in students
                      if s.curve == "C2" and s.count == largest and s.name in entries]
             row[f"n{largest}_fall_fraction"] = float(np.mean(falls))
+        row["best_student"] = float(max(m[:, i].max() for m in matrices.values())) if matrices else None
         per_robot.append(row)
     zero = float(np.mean([base["test"][t]["mean_return"] for t in tests])) if base else None
     own = [r["own_ratio"] for r in rows if r["curve"] == "C2"]
+    traits = [_robot_traits(r) for r in passed]
     return {
         "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
         "gate": {"threshold": plan.gate, "trained": len(experts), "passed": len(passed),
@@ -127,8 +131,53 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
         "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
         "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
-        "per_robot": per_robot, "protocol": base["protocol"] if base else None,
+        "per_robot": per_robot, "by_trait": by_trait(per_robot, traits), "protocol": base["protocol"] if base else None,
     }
+
+
+def diagnosis(summary: dict[str, Any]) -> list[str]:
+    """What the measurements say about the causes the issue names for an unclear curve: expert
+    quality, evaluation noise, test robots that no student walks, and traits the pool lacks."""
+    gate, points, out = summary["gate"], summary["points"], []
+    if gate["trained"]:
+        out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
+                   f"the passed experts average {_f(summary['expert_ceiling'])} on their own robots.")
+    spread = [p["seed_std"] for p in points if p["seeds"] > 1]
+    steps = [b["mean_return"] - a["mean_return"] for a, b in zip(points, points[1:])]
+    if spread and steps:
+        sd = f"{min(spread):.2f}" if min(spread) == max(spread) else f"{min(spread):.2f}-{max(spread):.2f}"
+        out.append(f"Evaluation noise: the sd over seeds is {sd} against steps of "
+                   f"{', '.join(f'{v:+.2f}' for v in steps)} between successive counts.")
+    rows = [r for r in summary["per_robot"] if r.get("best_student") is not None]
+    unwalked = [r["robot"] for r in rows if r["best_student"] < UNWALKED]
+    if rows:
+        out.append(f"Test robots no student walks (every student below {UNWALKED:g}/60): {len(unwalked)} of {len(rows)}"
+                   + (f" ({', '.join(unwalked)})." if unwalked else "."))
+    unseen = [g for g in summary.get("by_trait", []) if g["passed_experts"] == 0]
+    if unseen and points:
+        key = f"n{points[-1]['count']}"
+        out.append("Traits no passed expert has: " + "; ".join(f"{g['trait']} {g['value']} ({g['test_robots']} test robots, "
+                                                                f"{_f(g.get(key))} at {points[-1]['count']} robots)" for g in unseen) + ".")
+    return out
+
+
+def _limited(traits: dict[str, Any]) -> str:
+    return "none" if traits["limit"] == "none" else "limited"
+
+
+def by_trait(per_robot: list[dict[str, Any]], passed_traits: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Test returns grouped by knee count and by whether a knee is limited, beside how many passed
+    experts share the trait: a group the training pool never shows is where a student is extrapolating."""
+    keys = [k for k in (per_robot[0] if per_robot else {}) if k == "zero_action" or (k.startswith("n") and not k.endswith("fraction"))]
+    groups = []
+    for trait, value_of in (("knees", lambda t: t["knees"]), ("knee limit", _limited)):
+        for value in sorted({value_of(r) for r in per_robot}, key=str):
+            members = [r for r in per_robot if value_of(r) == value]
+            row = {"trait": trait, "value": value, "test_robots": len(members),
+                   "passed_experts": sum(value_of(t) == value for t in passed_traits)}
+            row.update({k: (float(np.mean([r[k] for r in members])) if members[0][k] is not None else None) for k in keys})
+            groups.append(row)
+    return groups
 
 
 def figure(summary: dict[str, Any], path: Path) -> None:
@@ -203,6 +252,7 @@ def markdown(summary: dict[str, Any]) -> str:
              + (f", b's 95 % interval [{fit['b_ci95'][0]:.3f}, {fit['b_ci95'][1]:.3f}]" if fit["b_ci95"] else "")
              + f" ({BOOTSTRAP} bootstrap draws over test robots and seeds).",
              "", f"Protocol: {summary['protocol']}." if summary["protocol"] else "", "",
+             "## Reading the result", "", *[f"- {line}" for line in diagnosis(summary)], "",
              "## The curve (C2)", "", "| robots | seeds | mean test return | sd over seeds | per seed |", "|---|---|---|---|---|"]
     lines += [f"| {p['count']} | {p['seeds']} | {p['mean_return']:.2f} | {p['seed_std']:.2f} | {', '.join(f'{v:.2f}' for v in p['per_seed'])} |"
               for p in summary["points"]]
@@ -234,6 +284,15 @@ def markdown(summary: dict[str, Any]) -> str:
               "|---|---|---|---|---|" + "---|" * len(keys)]
     lines += [f"| {r['robot']} | {r['knees']} | {r['limit']} | {r['geometry']} | {_f(r['zero_action'])} | "
               + " | ".join(_f(r[k]) for k in keys) + " |" for r in summary["per_robot"]]
+    groups = summary.get("by_trait") or []
+    if groups:
+        gkeys = [k for k in groups[0] if k == "zero_action" or k.startswith("n")]
+        lines += ["", "## Test robots by trait", "",
+                  "Mean test return over the test robots that share a trait, beside how many passed experts (the training pool) share it.", "",
+                  "| trait | value | test robots | passed experts | " + " | ".join(k.replace("_", " ") for k in gkeys) + " |",
+                  "|---|---|---|---|" + "---|" * len(gkeys)]
+        lines += [f"| {g['trait']} | {g['value']} | {g['test_robots']} | {g['passed_experts']} | " + " | ".join(_f(g[k]) for k in gkeys) + " |"
+                  for g in groups]
     return "\n".join(lines) + "\n"
 
 
