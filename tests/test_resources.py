@@ -29,6 +29,19 @@ def test_the_cli_goes_over_every_stage_and_leaves_the_rest():
     assert plan.override() is plan
 
 
+def test_experts_side_by_side_split_the_cores_and_one_alone_takes_them_all(monkeypatch):
+    from genbot.experts.fanout import threads_per_job
+    from genbot.study.plan import COUNT_PLANS
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    assert threads_per_job(StageResources(workers=2), 5) == 4 and threads_per_job(StageResources(workers=8), 3) == 2
+    assert threads_per_job(StageResources(workers=2), 1) is None and threads_per_job(StageResources(), 5) is None
+    assert threads_per_job(StageResources(executor="ray", workers=2), 5) is None  # Ray tasks ask for their own CPUs
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert threads_per_job(COUNT_PLANS["cpu-quadruped"].resources.experts, 4) == 1  # the CPU study: two experts, a core each
+    assert COUNT_PLANS["cpu-quadruped"].resources.distill == StageResources()
+
+
 def test_devices_follow_the_backend_and_the_gpu_request():
     assert StageResources().resolved("cpu").device == "cpu"
     assert StageResources().resolved("warp").device == "cuda:0"

@@ -56,6 +56,15 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
     return {"status": "trained", "seconds": time.time() - start, "final_train_return": metrics["final_train_return"]}
 
 
+def threads_per_job(res: StageResources, jobs: int) -> int | None:
+    """A local pool's cores split evenly over the experts that run at once (None: all of them, where
+    one runs at a time). Side by side on one thread each, two `cpu`-preset experts made 1.34-1.36x
+    the iterations per hour of one after another on both cores (benchmarks/expert_throughput.py)."""
+    if res.executor != "local" or res.workers <= 1 or jobs <= 1:
+        return None
+    return max(1, (os.cpu_count() or 1) // min(res.workers, jobs))
+
+
 def run_experts(
     robot_ids: list[str], root: Path, preset: str, resources: StageResources = StageResources(),
     iterations: int | None = None, num_envs: int | None = None, on_done: Callable[[dict], None] = lambda row: None,
@@ -67,7 +76,7 @@ def run_experts(
         raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
     res = resources.resolved(PRESETS[preset].backend)
     res.check("experts")
-    threads = 1 if res.executor == "local" and res.workers > 1 else None
+    threads = threads_per_job(res, len(robot_ids))
     jobs = [
         ExpertJob(rid, str(RobotId.parse(rid).folder(root)), preset, iterations, num_envs, res.backend, res.device,
                   threads, dict(overrides or {}))
