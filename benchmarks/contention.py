@@ -17,19 +17,7 @@ import os
 import subprocess
 import sys
 
-CHILD = r"""
-import json, statistics, sys, tempfile
-from pathlib import Path
-from genbot.experts.config import expert_config
-from genbot.experts.train import train_expert
-from genbot.generate.importer import import_robot
-rows = []
-with tempfile.TemporaryDirectory() as tmp:
-    train_expert(import_robot("quadruped/8"), Path(tmp), expert_config("cpu", save_interval=10**6), iterations=int(sys.argv[1]),
-                 on_iteration=rows.append)
-rows = rows[2:]
-print(json.dumps({k: statistics.median(r[f"/perf/{k}_s"] for r in rows) for k in ("collect", "update")}))
-"""
+from iteration_child import result, start
 
 
 def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
@@ -39,12 +27,11 @@ def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
         env["OMP_WAIT_POLICY"] = policy
     hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if busy else None
     try:
-        out = subprocess.run([sys.executable, "-c", CHILD, str(iterations)], env=env, capture_output=True, text=True, check=True)
+        return result(start(iterations, env))
     finally:
         if hog is not None:
             hog.kill()
             hog.wait()
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:

@@ -17,38 +17,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 
-CHILD = r"""
-import json, statistics, sys, tempfile
-import torch
-from pathlib import Path
-from genbot.experts.config import expert_config
-from genbot.experts.train import train_expert
-from genbot.generate.importer import import_robot
-torch.set_num_threads(int(sys.argv[2]))
-rows = []
-with tempfile.TemporaryDirectory() as tmp:
-    train_expert(import_robot("quadruped/8"), Path(tmp), expert_config("cpu", save_interval=10**6), iterations=int(sys.argv[1]),
-                 on_iteration=rows.append)
-rows = rows[2:]
-print(json.dumps({k: statistics.median(r[f"/perf/{k}_s"] for r in rows) for k in ("collect", "update")}))
-"""
+from iteration_child import result, start
 
 
 def run(jobs: int, threads: int, iterations: int) -> list[dict[str, float]]:
     """`jobs` trainings at once, each on `threads` threads (torch and physics); their median iteration parts."""
     env = {**os.environ, "OMP_WAIT_POLICY": "PASSIVE", "GENBOT_SIM_THREADS": str(threads)}
-    procs = [subprocess.Popen([sys.executable, "-c", CHILD, str(iterations), str(threads)], env=env, stdout=subprocess.PIPE, text=True)
-             for _ in range(jobs)]
-    out = []
-    for p in procs:
-        stdout, _ = p.communicate()
-        if p.returncode:
-            raise SystemExit(f"expert_throughput: a training exited with {p.returncode}")
-        out.append(json.loads(stdout.strip().splitlines()[-1]))
-    return out
+    procs = [start(iterations, env, threads) for _ in range(jobs)]
+    return [result(p) for p in procs]
 
 
 def main() -> None:
