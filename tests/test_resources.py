@@ -9,7 +9,7 @@ import pytest
 from genbot.errors import GenbotError
 from genbot.resources import STAGES, Resources, StageResources
 from genbot.study.plan import PLANS, load_plan
-from genbot.tasks import run_tasks
+from genbot.tasks import pool_threads, run_tasks
 
 
 def test_a_plan_file_sets_resources_per_stage_and_round_trips(tmp_path):
@@ -29,16 +29,12 @@ def test_the_cli_goes_over_every_stage_and_leaves_the_rest():
     assert plan.override() is plan
 
 
-def test_experts_side_by_side_split_the_cores_and_one_alone_takes_them_all(monkeypatch):
-    from genbot.experts.fanout import threads_per_job
+def test_a_local_pool_splits_the_cores_over_its_workers(monkeypatch):
     from genbot.study.plan import COUNT_PLANS
 
     monkeypatch.setattr(os, "cpu_count", lambda: 8)
-    assert threads_per_job(StageResources(workers=2), 5) == 4 and threads_per_job(StageResources(workers=8), 3) == 2
-    assert threads_per_job(StageResources(workers=2), 1) is None and threads_per_job(StageResources(), 5) is None
-    assert threads_per_job(StageResources(executor="ray", workers=2), 5) is None  # Ray tasks ask for their own CPUs
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    assert threads_per_job(COUNT_PLANS["cpu-quadruped"].resources.experts, 4) == 1  # the CPU study: two experts, a core each
+    assert pool_threads(2) == 4 and pool_threads(3) == 2 and pool_threads(16) == 1
+    assert COUNT_PLANS["cpu-quadruped"].resources.experts.workers == 2  # the CPU study: two experts side by side
     assert COUNT_PLANS["cpu-quadruped"].resources.distill == StageResources()
 
 
@@ -70,3 +66,17 @@ def test_tasks_run_in_order_and_a_failure_is_a_row(workers):
     assert rows[1]["status"] == "failed: ValueError: negative -1" and "traceback" in rows[1]
     pids = {r["pid"] for r in rows}
     assert (pids == {os.getpid()}) == (workers == 1)  # one worker runs in this process, a pool elsewhere
+
+
+def threads_seen(_: int) -> dict:
+    import torch
+
+    return {"torch": torch.get_num_threads(), "sim": os.environ.get("GENBOT_SIM_THREADS")}
+
+
+def test_pool_workers_run_on_their_share_of_the_cores():
+    rows = run_tasks(threads_seen, [0, 1], StageResources(workers=2), lambda x: {"job": x})
+    share = pool_threads(2)
+    assert all(r["torch"] == share and r["sim"] == str(share) for r in rows), rows
+    alone = run_tasks(threads_seen, [0], StageResources(workers=2), lambda x: {"job": x})  # one task: this process, every core
+    assert alone[0]["pid"] == os.getpid() and alone[0]["torch"] == __import__("torch").get_num_threads()

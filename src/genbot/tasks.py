@@ -41,6 +41,21 @@ def guarded(fn: Callable[[Job], Row], job: Job) -> Row:
                 "traceback": traceback.format_exc(limit=5), **where}
 
 
+def pool_threads(workers: int) -> int:
+    """Threads for each of `workers` local pool processes: the cores split evenly, so tasks side by
+    side never oversubscribe them. Two `cpu`-preset experts on one thread each made 1.34-1.36x the
+    iterations per hour of one on both cores (benchmarks/expert_throughput.py)."""
+    return max(1, (os.cpu_count() or 1) // workers)
+
+
+def pool_worker(threads: int) -> None:
+    """A local pool process's initializer: it dies with its parent, and its torch, OpenMP and physics
+    threads are `threads` (set before any task imports torch, which reads them once)."""
+    die_with_parent()
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "GENBOT_SIM_THREADS"):
+        os.environ[var] = str(threads)
+
+
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
               on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None) -> list[Row]:
     """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
@@ -51,16 +66,17 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
         rows[i] = {**label(jobs[i]), **row}
         on_done(rows[i])
 
+    workers = min(res.workers, len(jobs))
     if res.executor == "ray":
         with ray_session(res, num_cpus):
             _run_ray(fn, jobs, res, finish, label)
-    elif res.workers <= 1:
+    elif workers <= 1:
         for i, job in enumerate(jobs):
             finish(i, guarded(fn, job))
     else:
         # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
-        with ProcessPoolExecutor(max_workers=res.workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=die_with_parent) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=pool_worker, initargs=(pool_threads(workers),)) as pool:
             futures = {pool.submit(guarded, fn, job): i for i, job in enumerate(jobs)}
             for future in as_completed(futures):
                 finish(futures[future], future.result())

@@ -8,7 +8,6 @@ the others, and every call ends with a summary row per robot.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,38 +30,23 @@ class ExpertJob:
     num_envs: int | None = None
     backend: str = "cpu"
     device: str = "cpu"
-    torch_threads: int | None = None
     overrides: dict[str, Any] = field(default_factory=dict)  # ExpertConfig fields
 
 
 def run_job(job: ExpertJob) -> dict[str, Any]:
     """Train one robot's expert (in a worker); returns its summary row."""
-    import torch
-
     from genbot.experts.train import LATEST, train_expert, training_complete
 
     out = Path(job.out)
     start = time.time()
     if training_complete(out, job.iterations):
         return {"status": "skipped (done)", "seconds": 0.0}
-    if job.torch_threads:  # the physics gets the same share of the cores as torch, not all of them
-        torch.set_num_threads(job.torch_threads)
-        os.environ["GENBOT_SIM_THREADS"] = str(job.torch_threads)
     cfg = expert_config(job.preset, **{**job.overrides, **({"num_envs": job.num_envs} if job.num_envs else {})})
     metrics = train_expert(
         import_robot(job.robot_id), out, cfg, iterations=job.iterations, backend=job.backend,
         device=job.device, resume=(out / LATEST).exists(), robot_source=job.robot_id,
     )
     return {"status": "trained", "seconds": time.time() - start, "final_train_return": metrics["final_train_return"]}
-
-
-def threads_per_job(res: StageResources, jobs: int) -> int | None:
-    """A local pool's cores split evenly over the experts that run at once (None: all of them, where
-    one runs at a time). Side by side on one thread each, two `cpu`-preset experts made 1.34-1.36x
-    the iterations per hour of one after another on both cores (benchmarks/expert_throughput.py)."""
-    if res.executor != "local" or res.workers <= 1 or jobs <= 1:
-        return None
-    return max(1, (os.cpu_count() or 1) // min(res.workers, jobs))
 
 
 def run_experts(
@@ -76,10 +60,9 @@ def run_experts(
         raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
     res = resources.resolved(PRESETS[preset].backend)
     res.check("experts")
-    threads = threads_per_job(res, len(robot_ids))
     jobs = [
         ExpertJob(rid, str(RobotId.parse(rid).folder(root)), preset, iterations, num_envs, res.backend, res.device,
-                  threads, dict(overrides or {}))
+                  dict(overrides or {}))
         for rid in robot_ids
     ]
     return run_tasks(run_job, jobs, res, lambda job: {"robot": job.robot_id, "out": job.out}, on_done, num_cpus)
