@@ -1,5 +1,5 @@
 """A `cpu`-preset training of quadruped/8 in a fresh process, for the benchmarks that time PPO
-iterations (`contention.py`, `expert_throughput.py`): the OpenMP wait policy and the thread count
+iterations (`contention.py`, `side_by_side.py`): the OpenMP wait policy and the thread count
 must be set before the process starts its runtimes, so each measurement is its own process."""
 
 from __future__ import annotations

@@ -34,8 +34,8 @@ def test_a_local_pool_splits_the_cores_over_its_workers(monkeypatch):
 
     monkeypatch.setattr(os, "cpu_count", lambda: 8)
     assert pool_threads(2) == 4 and pool_threads(3) == 2 and pool_threads(16) == 1
-    assert COUNT_PLANS["cpu-quadruped"].resources.experts.workers == 2  # the CPU study: two experts side by side
-    assert COUNT_PLANS["cpu-quadruped"].resources.distill == StageResources()
+    cpu = COUNT_PLANS["cpu-quadruped"].resources  # the CPU study: experts and evaluations side by side, one student at a time
+    assert cpu.experts.workers == cpu.evaluate.workers == 2 and cpu.distill == cpu.collect == StageResources()
 
 
 def test_devices_follow_the_backend_and_the_gpu_request():

@@ -44,7 +44,7 @@ def guarded(fn: Callable[[Job], Row], job: Job) -> Row:
 def pool_threads(workers: int) -> int:
     """Threads for each of `workers` local pool processes: the cores split evenly, so tasks side by
     side never oversubscribe them. Two `cpu`-preset experts on one thread each made 1.34-1.36x the
-    iterations per hour of one on both cores (benchmarks/expert_throughput.py)."""
+    iterations per hour of one on both cores (benchmarks/side_by_side.py)."""
     return max(1, (os.cpu_count() or 1) // workers)
 
 

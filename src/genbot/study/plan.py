@@ -239,18 +239,22 @@ PIPELINE_ROBOTS = 2
 """The main job distils this many of the zoo's passed experts (the first in the draw's order), so
 its cost stays fixed as the zoo grows: about 3 minutes of collection and distillation per robot on 2 cores."""
 
+SIDE_BY_SIDE = Resources(experts=StageResources(workers=2), evaluate=StageResources(workers=2))
+"""The CPU plans' resources: experts and evaluations two at a time, on one core each. On 2 cores
+that gave 1.34-1.36x the expert iterations per hour and 2.05x the evaluations per hour of one at a
+time on both cores, with the same returns (benchmarks/results/expert_throughput_2026-12-19.txt,
+side_by_side_evaluate_2026-12-19.txt); `--workers 1` runs them one after another."""
+
 COUNT_PLANS: dict[str, CountPlan] = {
-    "cpu-quadruped": CountPlan(name="cpu-quadruped", resources=Resources(experts=StageResources(workers=2))),
-    "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,)),
+    "cpu-quadruped": CountPlan(name="cpu-quadruped", resources=SIDE_BY_SIDE),
+    "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,), resources=SIDE_BY_SIDE),
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
 batches) for 5 epochs from 600 x 256 samples per robot: 0.96x of their experts' mean on
 quadruped/11 and /179 at 173 s per robot, collection included
 (benchmarks/results/distill_gate_5epochs_2026-12-18.json; 8 epochs gave 0.96x on quadruped/11 at
-355 s on a slower CPU), its experts two at a time on one thread each (1.34-1.36x the iterations
-per hour of one at a time on 2 cores: benchmarks/results/expert_throughput_2026-12-19.txt; `--workers 1`
-trains them one after another). `pipeline` is the main job's: the same
+355 s on a slower CPU), on `SIDE_BY_SIDE`. `pipeline` is the main job's: the same
 schedule on the zoo's first `PIPELINE_ROBOTS` passed experts, tested on 4 held-out quadrupeds."""
 
 
