@@ -90,27 +90,27 @@ def main() -> None:
             return offline[epochs]
 
         if args.skip != "offline":
-            rows += [clone(e) for e in args.offline_epochs]
+            rows += [dict(clone(e)) for e in dict.fromkeys(args.offline_epochs)]
         if args.skip != "dagger":
             init = clone(args.dagger_init_epochs) if args.dagger_init_epochs else None
             t0 = time.perf_counter()
             cfg = DaggerConfig(rounds=args.dagger_rounds, steps_per_round=args.dagger_steps, passes=args.dagger_passes,
                                beta_rounds=0 if init else DaggerConfig.beta_rounds, learning_rate=args.dagger_lr,
                                model=URMA_PRESETS[args.model], eval_every=max(1, args.dagger_rounds // 3))
-            metrics = dagger(robots, experts, tmp / "dagger", cfg, init=URMAPolicy(init["student"]).model if init else None)
+            metrics = dagger(robots, experts, tmp / "dagger", cfg, init=init["student"] if init else None)
             t1 = time.perf_counter()
             returns = score(URMAPolicy(tmp / "dagger" / "best.pt"), robots)
             last = metrics["history"][-1]
             warm = f", warm from {args.dagger_init_epochs} offline epochs" if init else ""
             rows.append({"method": f"dagger {args.dagger_rounds} rounds x {args.dagger_steps} steps, passes {args.dagger_passes:g}{warm}",
-                         "returns": returns, "collect_s": metrics["sample_seconds"] + (init["collect_s"] + init["train_s"] if init else 0.0),
-                         "train_s": t1 - t0 - metrics["sample_seconds"],
+                         "returns": returns, "collect_s": metrics["sample_seconds"] + (init["collect_s"] if init else 0.0),
+                         "clone_s": init["train_s"] if init else 0.0, "train_s": t1 - t0 - metrics["sample_seconds"],
                          "train_samples_per_second": last["train_samples_per_second"], "val_loss": last["loss"]})
     n = len(robots)
     print(f"{'method':70s} {'s/robot':>8s} {'return':>7s} {'x expert':>9s} {'train samples/s':>16s}")
     for r in rows:
         mean = sum(r["returns"]) / n
-        r.update(mean_return=mean, ratio=mean / ceiling, seconds_per_robot=(r["collect_s"] + r["train_s"]) / n)
+        r.update(mean_return=mean, ratio=mean / ceiling, seconds_per_robot=(r["collect_s"] + r.get("clone_s", 0.0) + r["train_s"]) / n)
         print(f"{r['method']:70s} {r['seconds_per_robot']:8.0f} {mean:7.2f} {r['ratio']:9.2f} {r['train_samples_per_second']:16.0f}")
     for r in rows:
         r.pop("student", None)

@@ -9,8 +9,8 @@ pool (`--workers N`, `tasks.pool_threads`) runs them that way. Each stage is tim
   OMP_WAIT_POLICY=PASSIVE, the median iteration (collect + update) of each, and iterations per
   second summed over the jobs;
 - `evaluate`: the study's evaluation task (`study.jobs.evaluate_task`, the plan's protocol) of a zoo
-  student on `--robots` test quadrupeds through `run_tasks`, in this process and on a 1-thread-per-core
-  pool, robots per second and each robot's return both ways.
+  student on `--robots` test quadrupeds through `run_tasks`, in this process (after a 20-step warm-up)
+  and on a 1-thread-per-core pool, robots per second and each robot's return both ways.
 Nothing else may run meanwhile.
 Run: .venv/bin/python benchmarks/side_by_side.py [--stages experts evaluate] [--iterations 12] [--json F]
 """
@@ -53,6 +53,9 @@ def evaluations(policy: str, robots: int, cores: int) -> dict:
     tests = plan.robot_ids(plan.test)[:robots]
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
+        # imports, the policy's first load and the physics' first model out of the timed span (a pool
+        # worker pays its own start-up, which is a cost of the pool)
+        evaluate_task(EvaluateTask(policy, tests[0], f"{tmp}/warm.json", p["envs"], p["seed"], 20))
         for name, workers in (("one at a time", 1), ("side by side", cores)):
             tasks = [EvaluateTask(policy, rid, f"{tmp}/{workers}_{i}.json", p["envs"], p["seed"], p["max_steps"]) for i, rid in enumerate(tests)]
             t0 = time.perf_counter()

@@ -51,6 +51,8 @@ CASES = [
     (("distill-online", "afile", "--rounds", "0"), "--rounds"),
     (("distill-online", "afile", "--passes", "-1"), "--passes"),
     (("distill-online", "afile", "--eval-every", "0"), "--eval-every"),
+    (("distill-online", "zoo:expert/quadruped/0011", "--init", "afile"), "afile"),
+    (("distill-online", "zoo:expert/quadruped/0011", "--init", "zoo:student/cpu-quadruped/n01-s0", "--model", "paper"), "another size"),
     (("transfer", "afile", "--robot", "quadruped/8", "--max-speed", "0"), "--max-speed"),
     (("deploy-sim", "x.onnx", "quadruped/8", "--seconds", "0"), "--seconds"),
     (("deploy-sim", "x.onnx", "quadruped/8", "--vx", "inf"), "--vx"),

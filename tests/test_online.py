@@ -60,11 +60,12 @@ def test_a_warm_started_dagger_begins_where_its_student_stopped(tmp_path):
     cfg = DaggerConfig(rounds=3, num_envs=16, steps_per_round=20, beta_rounds=1, passes=8.0, batch_size=64, accumulation=2,
                        eval_every=3, eval_envs=4, model=URMA_PRESETS["tiny"])
     cold = dagger([("quadruped/8", robot)], [expert], tmp_path / "cold", cfg)
-    student = URMAPolicy(tmp_path / "cold" / "best.pt")
     warm_cfg = replace(cfg, rounds=1, beta_rounds=0)
-    warm = dagger([("quadruped/8", robot)], [expert], tmp_path / "warm", warm_cfg, init=student.model)
+    warm = dagger([("quadruped/8", robot)], [expert], tmp_path / "warm", warm_cfg, init=tmp_path / "cold" / "best.pt")
     assert warm["history"][0]["beta"] == 0.0  # the warm student drives from the first round
     assert warm["history"][0]["loss"] < 0.5 * cold["history"][0]["loss"]
-    assert URMAPolicy(tmp_path / "warm" / "best.pt").state["warm_start"] is True
+    assert URMAPolicy(tmp_path / "warm" / "best.pt").state["warm_start"] == str(tmp_path / "cold" / "best.pt")
     with pytest.raises(GenbotError, match="warm start"):
-        dagger([("quadruped/8", robot)], [expert], tmp_path / "other", replace(warm_cfg, model=URMA_PRESETS["cpu"]), init=student.model)
+        dagger([("quadruped/8", robot)], [expert], tmp_path / "other", replace(warm_cfg, model=URMA_PRESETS["cpu"]),
+               init=tmp_path / "cold" / "best.pt")
+    assert not (tmp_path / "other").exists()  # refused before anything is written

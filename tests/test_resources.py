@@ -32,7 +32,7 @@ def test_the_cli_goes_over_every_stage_and_leaves_the_rest():
 def test_a_local_pool_splits_the_cores_over_its_workers(monkeypatch):
     from genbot.study.plan import COUNT_PLANS
 
-    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)))
     assert pool_threads(2) == 4 and pool_threads(3) == 2 and pool_threads(16) == 1
     cpu = COUNT_PLANS["cpu-quadruped"].resources  # the CPU study: experts and evaluations side by side, one student at a time
     assert cpu.experts.workers == cpu.evaluate.workers == 2 and cpu.distill == cpu.collect == StageResources()
@@ -78,5 +78,5 @@ def test_pool_workers_run_on_their_share_of_the_cores():
     rows = run_tasks(threads_seen, [0, 1], StageResources(workers=2), lambda x: {"job": x})
     share = pool_threads(2)
     assert all(r["torch"] == share and r["sim"] == str(share) for r in rows), rows
-    alone = run_tasks(threads_seen, [0], StageResources(workers=2), lambda x: {"job": x})  # one task: this process, every core
-    assert alone[0]["pid"] == os.getpid() and alone[0]["torch"] == __import__("torch").get_num_threads()
+    alone = run_tasks(threads_seen, [0], StageResources(workers=2), lambda x: {"job": x})  # one task: this process, untouched
+    assert alone[0]["pid"] == os.getpid() and alone[0]["sim"] == os.environ.get("GENBOT_SIM_THREADS")

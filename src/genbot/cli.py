@@ -414,10 +414,15 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
         if not getattr(policy, "robot", None):
             raise GenbotError(f"expert {spec}: does not name its robot (online distillation needs an expert run or zoo entry)")
         names.append(policy.robot)
-    init = _urma(args.init).model if args.init else None
-    cfg = DaggerConfig(rounds=args.rounds, num_envs=args.envs, steps_per_round=args.steps_per_round, beta_rounds=args.beta_rounds,
-                       passes=args.passes, learning_rate=args.lr, eval_every=args.eval_every, seed=args.seed,
-                       model=init.cfg if init is not None else URMA_PRESETS[args.model])
+    from genbot.zoo import resolve
+
+    init = _urma(args.init) if args.init else None
+    model = URMA_PRESETS[args.model or "paper"] if init is None else init.model.cfg
+    if init is not None and args.model and URMA_PRESETS[args.model] != model:
+        raise GenbotError(f"--model {args.model}: the warm start {args.init} is another size; leave --model out with --init")
+    beta_rounds = args.beta_rounds if args.beta_rounds is not None else (0 if init else DaggerConfig.beta_rounds)
+    cfg = DaggerConfig(rounds=args.rounds, num_envs=args.envs, steps_per_round=args.steps_per_round, beta_rounds=beta_rounds,
+                       passes=args.passes, learning_rate=args.lr, eval_every=args.eval_every, seed=args.seed, model=model)
     console = _console()
     console.print(f"online distillation (DAgger) of {len(names)} experts, {cfg.rounds} rounds -> {args.out}")
     with _progress(console, "dagger") as progress:
@@ -427,7 +432,8 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
             val = f"  val return {row['val_return']:.2f}" if "val_return" in row else ""
             progress.update(task, completed=row["round"] + 1, status=f"beta {row['beta']:.2f} loss {row['loss']:.4f}{val}")
 
-        metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update, init=init)
+        metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update,
+                         init=resolve(args.init) if args.init else None)
     console.print(f"best validation return {metrics['best_val_return']:.2f} in {metrics['wall_seconds']:.0f} s; student {args.out / 'best.pt'}")
 
 
@@ -700,7 +706,8 @@ def _add_resource_args(p: argparse.ArgumentParser, backend: bool = True, envs_de
     g.add_argument("--device", help="cpu or cuda[:N] (default: cuda:0 for warp or a GPU request, else cpu)")
     g.add_argument("--executor", choices=EXECUTORS, help="local (this machine) or ray (default: local)")
     g.add_argument("--address", help="Ray cluster address (default: start Ray on this machine)")
-    g.add_argument("--workers", type=POSITIVE, help="local executor: tasks in parallel (default: 1)")
+    g.add_argument("--workers", type=POSITIVE,
+                   help="local executor: tasks in parallel, the cores split over them (default: the plan's, else 1)")
     g.add_argument("--gpus-per-task", type=NONNEGATIVE_FLOAT, help="Ray: the GPU fraction each task asks for (default: 0)")
     g.add_argument("--retries", type=COUNT, help="Ray: reruns of a task whose worker died (default: 2)")
     if envs_default is not None:
@@ -826,13 +833,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=POSITIVE, default=DaggerConfig.rounds)
     p.add_argument("--envs", type=POSITIVE, default=DaggerConfig.num_envs)
     p.add_argument("--steps-per-round", type=POSITIVE, default=DaggerConfig.steps_per_round)
-    p.add_argument("--beta-rounds", type=COUNT, default=DaggerConfig.beta_rounds, help="rounds over which the expert's share of driving falls to 0")
+    p.add_argument("--beta-rounds", type=COUNT,
+                   help=f"rounds over which the expert's share of driving falls to 0 (default: {DaggerConfig.beta_rounds}, 0 with --init)")
     p.add_argument("--passes", type=POSITIVE_FLOAT, default=DaggerConfig.passes, help="gradient samples per round / new samples")
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DaggerConfig.learning_rate)
     p.add_argument("--eval-every", type=POSITIVE, default=DaggerConfig.eval_every)
-    p.add_argument("--model", default="paper", choices=tuple(URMA_PRESETS),
-                   help="student size (genbot.policy.config.URMA_PRESETS); a warm start brings its own")
-    p.add_argument("--init", metavar="STUDENT", help="warm start: a zoo student id or URMA checkpoint (e.g. offline cloning's best.pt)")
+    p.add_argument("--model", choices=tuple(URMA_PRESETS),
+                   help="student size (genbot.policy.config.URMA_PRESETS; default: paper, or the warm start's)")
+    p.add_argument("--init", metavar="STUDENT",
+                   help="warm start: a zoo student id or URMA checkpoint (e.g. offline cloning's best.pt); the student drives from round 0")
     p.add_argument("--seed", type=COUNT, default=DaggerConfig.seed)
     p.set_defaults(func=cmd_distill_online)
 

@@ -42,18 +42,24 @@ def guarded(fn: Callable[[Job], Row], job: Job) -> Row:
 
 
 def pool_threads(workers: int) -> int:
-    """Threads for each of `workers` local pool processes: the cores split evenly, so tasks side by
-    side never oversubscribe them. Two `cpu`-preset experts on one thread each made 1.34-1.36x the
-    iterations per hour of one on both cores (benchmarks/side_by_side.py)."""
-    return max(1, (os.cpu_count() or 1) // workers)
+    """Threads for each of `workers` local pool processes: the cores this process may use, split
+    evenly, so tasks side by side never oversubscribe them. Two `cpu`-preset experts on one thread
+    each made 1.34-1.36x the iterations per hour of one on both cores (benchmarks/side_by_side.py)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)  # no affinity on macOS
+    return max(1, cores // workers)
 
 
 def pool_worker(threads: int) -> None:
     """A local pool process's initializer: it dies with its parent, and its torch, OpenMP and physics
-    threads are `threads` (set before any task imports torch, which reads them once)."""
+    threads are `threads`. The variables reach a torch imported later; a torch that the spawned
+    process already imported (with the parent's `__main__`) is set directly."""
+    import sys
+
     die_with_parent()
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "GENBOT_SIM_THREADS"):
         os.environ[var] = str(threads)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
 
 
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],

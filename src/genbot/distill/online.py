@@ -39,7 +39,7 @@ from genbot.errors import GenbotError
 from genbot.experts.evaluate import evaluate
 from genbot.generate.robot import RobotModel
 from genbot.io import atomic_torch_save, atomic_write_json
-from genbot.policy.student import URMAPolicy
+from genbot.policy.student import URMAPolicy, urma_from_checkpoint
 from genbot.policy.urma import URMA
 
 
@@ -69,12 +69,16 @@ def _general(u: dict[str, torch.Tensor]) -> torch.Tensor:
 
 def dagger(
     robots: list[tuple[str, RobotModel]], experts: list, out: Path, cfg: DaggerConfig = DaggerConfig(),
-    on_round: Callable[[dict[str, Any]], None] | None = None, init: URMA | None = None,
+    on_round: Callable[[dict[str, Any]], None] | None = None, init: Path | None = None,
 ) -> dict[str, Any]:
     """Distil `experts` (one Policy per robot, same order) into one URMA by DAgger, starting from
-    `init`'s weights where given (its size must be `cfg.model`); give the metrics."""
+    the student in `init` (a URMA checkpoint or weights file of size `cfg.model`) where given; give
+    the metrics."""
     if len(robots) != len(experts) or not robots:
         raise GenbotError("online distillation: give one expert per training robot")
+    start = urma_from_checkpoint(init)[0] if init is not None else None
+    if start is not None and start.cfg != cfg.model:
+        raise GenbotError(f"online distillation: the warm start {init} is a {start.cfg} URMA, the schedule asks for {cfg.model}")
     out = Path(out)
     if (out / "latest.pt").exists():
         raise GenbotError(f"{out}: holds a distillation run already; choose another --out")
@@ -86,17 +90,15 @@ def dagger(
     rings = [_Ring(cfg.buffer_per_robot, env.num_actions) for env in envs]
     descriptors = [env.urma_observations()["joint_descriptors"] for env in envs]
     model = URMA(cfg.model)
-    if init is not None:
-        if init.cfg != cfg.model:
-            raise GenbotError(f"online distillation: the warm start is a {init.cfg} URMA, the schedule asks for {cfg.model}")
-        model.load_state_dict(init.state_dict())
+    if start is not None:
+        model.load_state_dict(start.state_dict())
     optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay)
     new_per_round = cfg.num_envs * cfg.steps_per_round * len(robots)
     updates_per_round = max(1, round(cfg.passes * new_per_round / (cfg.batch_size * cfg.accumulation)))
     total_updates = updates_per_round * cfg.rounds
     names = [name for name, _ in robots]
     meta = {"robots": names, "config": cfg.to_dict(), "model_config": cfg.model.to_dict(), "method": "dagger",
-            "warm_start": init is not None}
+            "warm_start": str(init) if init is not None else None}
     history: list[dict[str, Any]] = []
     best, step, began = -math.inf, 0, time.perf_counter()
     sample_seconds = train_seconds = 0.0

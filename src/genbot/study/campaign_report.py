@@ -24,7 +24,7 @@ from genbot.study.report import fit_power_law
 BOOTSTRAP = 1000
 FLAT = 0.1
 UNWALKED = 2.0
-"""A test robot on which every student scores below this (of 60) is one no student walks."""
+"""A test robot on which every C2 student scores below this (of 60) is one no student walks."""
 
 
 def _robot_traits(rid: str) -> dict[str, Any]:
@@ -115,7 +115,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         row = {"robot": t, **_robot_traits(t), "zero_action": base["test"][t]["mean_return"] if base else None}
         if largest is not None:
             row[f"n{largest}"] = float(matrices[largest][:, i].mean())
-            row["n1"] = float(matrices[counts[0]][:, i].mean())
+            row[f"n{counts[0]}"] = float(matrices[counts[0]][:, i].mean())
             falls = [entries[s.name].data["evaluation"]["test"][t]["fall_fraction"] for s in students
                      if s.curve == "C2" and s.count == largest and s.name in entries]
             row[f"n{largest}_fall_fraction"] = float(np.mean(falls))
@@ -156,9 +156,13 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     unseen = [g for g in summary.get("by_trait", []) if g["passed_experts"] == 0]
     if unseen and points:
         key = f"n{points[-1]['count']}"
-        out.append("Traits no passed expert has: " + "; ".join(f"{g['trait']} {g['value']} ({g['test_robots']} test robots, "
+        out.append("Traits no passed expert has: " + "; ".join(f"{g['trait']} {g['value']} ({_robots(g['test_robots'])}, "
                                                                 f"{_f(g.get(key))} at {points[-1]['count']} robots)" for g in unseen) + ".")
     return out
+
+
+def _robots(n: int) -> str:
+    return f"{n} test robot{'' if n == 1 else 's'}"
 
 
 def _limited(traits: dict[str, Any]) -> str:
@@ -238,6 +242,7 @@ def _f(value: float | None, digits: int = 2) -> str:
 
 def markdown(summary: dict[str, Any]) -> str:
     plan, gate, fit = summary["plan"], summary["gate"], summary["fit"]
+    causes = diagnosis(summary)
     lines = [f"# Embodiment scaling, measured: plan `{plan['name']}`", "",
              f"**Verdict: {summary['verdict']}.**", "", "![scaling](scaling.png)", "",
              f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "
@@ -252,7 +257,7 @@ def markdown(summary: dict[str, Any]) -> str:
              + (f", b's 95 % interval [{fit['b_ci95'][0]:.3f}, {fit['b_ci95'][1]:.3f}]" if fit["b_ci95"] else "")
              + f" ({BOOTSTRAP} bootstrap draws over test robots and seeds).",
              "", f"Protocol: {summary['protocol']}." if summary["protocol"] else "", "",
-             "## Reading the result", "", *[f"- {line}" for line in diagnosis(summary)], "",
+             *(["## Reading the result", "", *[f"- {line}" for line in causes], ""] if causes else []),
              "## The curve (C2)", "", "| robots | seeds | mean test return | sd over seeds | per seed |", "|---|---|---|---|---|"]
     lines += [f"| {p['count']} | {p['seeds']} | {p['mean_return']:.2f} | {p['seed_std']:.2f} | {', '.join(f'{v:.2f}' for v in p['per_seed'])} |"
               for p in summary["points"]]
