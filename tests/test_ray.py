@@ -50,7 +50,7 @@ def _task_pid(timeout: float) -> int:
     while time.time() < end:
         for proc in Path("/proc").iterdir():
             try:
-                if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(b"ray::guarded"):
+                if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(b"ray::_ray_guarded"):
                     return int(proc.name)
             except OSError:
                 continue

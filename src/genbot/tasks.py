@@ -49,17 +49,21 @@ def pool_threads(workers: int) -> int:
     return max(1, cores // workers)
 
 
-def pool_worker(threads: int) -> None:
-    """A local pool process's initializer: it dies with its parent, and its torch, OpenMP and physics
-    threads are `threads`. The variables reach a torch imported later; a torch that the spawned
-    process already imported (with the parent's `__main__`) is set directly."""
+def use_threads(threads: int) -> None:
+    """This process's torch, OpenMP and physics threads to `threads`: the variables reach a torch
+    imported later and every physics batch built later; a torch already imported is set directly."""
     import sys
 
-    die_with_parent()
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "GENBOT_SIM_THREADS"):
         os.environ[var] = str(threads)
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)
+
+
+def pool_worker(threads: int) -> None:
+    """A local pool process's initializer: it dies with its parent and runs on `threads` threads."""
+    die_with_parent()
+    use_threads(threads)
 
 
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
@@ -127,12 +131,19 @@ def ray_session(res: StageResources, num_cpus: int | None = None) -> Iterator[No
             ray.shutdown()
 
 
+def _ray_guarded(fn: Callable[[Job], Row], job: Job, threads: int) -> Row:
+    """`guarded` in a Ray worker on as many threads as the task asked CPUs (a node's tasks side by
+    side never oversubscribe its cores)."""
+    use_threads(threads)
+    return guarded(fn, job)
+
+
 def _run_ray(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, finish: Callable[[int, Row], None],
              label: Callable[[Job], dict[str, Any]]) -> None:
     import ray
 
-    task = ray.remote(num_gpus=res.gpus, num_cpus=res.cpus, max_retries=res.retries)(guarded)
-    pending = {task.remote(fn, job): i for i, job in enumerate(jobs)}
+    task = ray.remote(num_gpus=res.gpus, num_cpus=res.cpus, max_retries=res.retries)(_ray_guarded)
+    pending = {task.remote(fn, job, max(1, int(res.cpus))): i for i, job in enumerate(jobs)}
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         for ref in done:
