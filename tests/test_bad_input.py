@@ -104,6 +104,7 @@ CASES = [
     (("latents", "afile", "--out", "afile"), "--out afile"),
     (("study", "cpu-quadruped", "--work", "afile"), "--work afile"),
     (("zoo", "verify", "--zoo", "afile"), "afile"),
+    (("zoo", "add-unfinished", "adir"), "adir: holds no checkpoint"),
     (("evaluate", "zoo:../../etc", "quadruped/8"), "no such entry"),
     (("evaluate", "zoo:expert/quadruped/9999", "quadruped/8"), "no such entry"),
     (("zoo", "show", "student/nothing", "--zoo", "adir"), "no such entry"),

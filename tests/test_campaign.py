@@ -155,7 +155,7 @@ def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_m
     run = elsewhere / "quadruped" / "0011"
     entry = store.add_expert(run, tmp_path / "zoo", envs=8, training_state=True)
     saved = torch.load(run / "latest.pt", weights_only=False)
-    stored = training_state.load(entry.folder / training_state.STATE_FILE)
+    stored = training_state.load(entry.folder / store.STATE_FILE)
     assert stored["iter"] == saved["iter"] == 1 and set(stored["optimizer_state_dict"]["state"]) == set(saved["optimizer_state_dict"]["state"])
     for part in ("actor_state_dict", "critic_state_dict"):
         assert all(torch.equal(stored[part][k], saved[part][k]) for k in saved[part])
@@ -164,11 +164,46 @@ def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_m
     metrics = read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")
     assert metrics["resumed_at"] == 2 and metrics["iterations"] == 4 and metrics["restored_from"] == entry.id
     final = store.get(entry.id, tmp_path / "zoo")
-    assert final.data["iterations"] == 4 and training_state.STATE_FILE not in final.data["files"]
-    assert not (final.folder / training_state.STATE_FILE).exists() and final.data["train_seconds"] > entry.data["train_seconds"]
+    assert final.data["iterations"] == 4 and store.STATE_FILE not in final.data["files"]
+    assert not (final.folder / store.STATE_FILE).exists() and final.data["train_seconds"] > entry.data["train_seconds"]
 
     again = store.add_expert(run, tmp_path / "zoo2", envs=8, training_state=True)
-    state_file = again.folder / training_state.STATE_FILE
+    state_file = again.folder / store.STATE_FILE
     state_file.write_bytes(state_file.read_bytes()[:-8] + b"\0" * 8)
     with pytest.raises(GenbotError, match="does not match its recorded sha256"):
         store.restore_run(again.id, tmp_path / "restored", tmp_path / "zoo2")
+
+
+def test_a_stopped_expert_run_goes_on_from_the_zoo_on_a_fresh_machine(tmp_path):
+    """A session stopped an expert after 2 of its 4 iterations and kept it as an unfinished entry;
+    only the zoo came along. The next study restores the run from that entry, trains the other 2,
+    adds the expert and removes the unfinished entry. A finished run is refused as unfinished."""
+    from genbot.errors import GenbotError
+    from genbot.experts.config import expert_config
+    from genbot.experts.train import train_expert
+    from genbot.generate.importer import import_robot
+    from genbot.io import read_json
+    from genbot.study.campaign import run_campaign
+    from genbot.zoo import store
+
+    plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "expert_iterations": 4})
+    run, zoo = tmp_path / "elsewhere", tmp_path / "zoo"
+
+    def stop(row):
+        if row["iteration"] == 2:  # the session ends: iterations 0-1 are checkpointed, 2 is lost
+            raise RuntimeError("stopped")
+
+    with pytest.raises(RuntimeError, match="stopped"):
+        train_expert(import_robot("quadruped/11"), run, expert_config("cpu", num_envs=plan.expert_envs, seed=plan.expert_seed, save_interval=2),
+                     iterations=4, robot_source="quadruped/0011", on_iteration=stop)
+    kept = store.add_unfinished(run, zoo)
+    assert kept.id == "unfinished/quadruped/0011" and kept.data["iterations"] == 2 and kept.data["target_iterations"] == 4
+    assert dict(store.verify(zoo)) == {kept.id: "ok"}
+
+    run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lambda m: None)
+    done = tmp_path / "work" / "experts" / "quadruped" / "0011"
+    metrics = read_json(done / "metrics.json")
+    assert metrics["resumed_at"] == 2 and metrics["iterations"] == 4 and metrics["restored_from"] == kept.id
+    assert store.get("expert/quadruped/0011", zoo).data["iterations"] == 4 and not (zoo / kept.id).exists()
+    with pytest.raises(GenbotError, match="finished all 4 iterations"):
+        store.add_unfinished(done, zoo)

@@ -637,9 +637,10 @@ def cmd_zoo_list(args: argparse.Namespace) -> None:
         ev = e.data.get("evaluation") or {}
         score = f"{ev['mean_return']:.2f} +- {ev['stderr']:.2f}" if "mean_return" in ev else ""
         fell = f"{ev['fall_fraction']:.0%}" if "fall_fraction" in ev else ""
-        robots = e.data["robot"] if e.kind == "expert" else f"{len(e.data['robots'])} robots"
+        robots = f"{len(e.data['robots'])} robots" if e.kind == "student" else e.data["robot"]
         steps = f"{e.data['env_steps']:.3g}" if "env_steps" in e.data else ""
-        table.add_row(e.id, robots, score, fell, str(e.data.get("iterations", "")), steps, e.data.get("dtype", ""))
+        done = f"{e.data['iterations']} of {e.data['target_iterations']}" if e.kind == "unfinished" else str(e.data.get("iterations", ""))
+        table.add_row(e.id, robots, score, fell, done, steps, e.data.get("dtype", ""))
     _console().print(table)
 
 
@@ -668,6 +669,14 @@ def cmd_zoo_add_expert(args: argparse.Namespace) -> None:
         e = add_expert(run, args.zoo, dtype=args.dtype, replace=args.replace, training_state=args.training_state)
         ev = e.data["evaluation"]
         print(f"{e.id}: {ev['mean_return']:.2f} +- {ev['stderr']:.2f} ({ev['fall_fraction']:.0%} fell) -> {e.folder}")
+
+
+def cmd_zoo_add_unfinished(args: argparse.Namespace) -> None:
+    from genbot.zoo.store import add_unfinished
+
+    for run in args.runs:
+        e = add_unfinished(run, args.zoo)
+        print(f"{e.id}: {e.data['iterations']} of {e.data['target_iterations']} iterations kept -> {e.folder}")
 
 
 def cmd_zoo_add_student(args: argparse.Namespace) -> None:
@@ -944,6 +953,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--training-state", action="store_true",
                    help="also keep the full PPO state (about 5 MB), so that a study can continue this expert's training on another machine")
     q.set_defaults(func=cmd_zoo_add_expert)
+    q = zoo_parser("add-unfinished", "keep stopped expert runs' training state, so that a study on any machine continues them")
+    q.add_argument("runs", nargs="+", type=Path, help="expert run folders stopped before their last iteration")
+    q.set_defaults(func=cmd_zoo_add_unfinished)
     q = zoo_parser("add-student", "store a distilled student (safetensors + ONNX)")
     q.add_argument("run", type=Path, help="distillation folder (with best.pt)")
     q.add_argument("--name", required=True, help="entry name, e.g. quadruped-24")

@@ -3,7 +3,8 @@ evaluations join it, and the curve is rebuilt from whatever the zoo holds (issue
 
 Stages, each resumable and each skipped where the zoo already has its result:
 1. experts: the first `max_experts` training robots (in plan order) the zoo lacks are trained and
-   added to the zoo with their evaluation under the zoo's protocol;
+   added to the zoo with their evaluation under the zoo's protocol (a run kept in the zoo as
+   unfinished, `store.add_unfinished`, goes on from its state instead of from scratch);
 2. the gate: the curve uses the longest prefix of the plan's training order present in the zoo
    (so a later expert never reshuffles earlier subsets), and of it the experts at or above the gate;
 3. students: per count, `seeds` subsets of the passed experts (disjoint blocks in plan order while
@@ -154,6 +155,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         entry = store.add_expert(run, root, envs=plan.expert_eval_envs, replace=True, training_state=second_chance)
         if second_chance and expert_return(entry) >= plan.gate:
             entry = store.drop_training_state(entry.id, root)
+        store.remove(store.unfinished_id(row["robot"]), root)  # its stopped run, if one was kept, is done
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
     def train(ids: list[str], iterations: int, what: str) -> None:
@@ -162,10 +164,15 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
             run_experts(ids, work.experts, plan.expert_preset, resources.experts, iterations=iterations,
                         num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
 
-    train([r for r in todo if not _in_zoo(root, r)], plan.expert_iterations, "training")
-    if plan.expert_extend_to is not None:
-        from genbot.experts.train import training_complete  # torch: not at import (the CLI's parser reads this module)
+    from genbot.experts.train import LATEST, training_complete  # torch: not at import (the CLI's parser reads this module)
 
+    new = [r for r in todo if not _in_zoo(root, r)]
+    for r in new:  # a run stopped on another machine goes on from the zoo's unfinished entry
+        if not (work.expert(r) / LATEST).is_file() and (root / store.unfinished_id(r) / store.ENTRY).is_file():
+            store.restore_run(store.unfinished_id(r), work.expert(r), root)
+            log(f"  {store.unfinished_id(r)}: training state restored from the zoo")
+    train(new, plan.expert_iterations, "training")
+    if plan.expert_extend_to is not None:
         extend = [r for r in todo if _extendable(plan, root, r)]
         for r in extend:  # continued from the zoo's training state where this machine lacks the run
             if not training_complete(work.expert(r)) and store.restore_run(store.expert_id(r), work.expert(r), root):

@@ -20,6 +20,8 @@ ENTRY = "entry.json"
 ACTOR = "actor.safetensors"
 URMA_FILE = "urma.safetensors"
 ONNX_FILE = "urma.onnx"
+STATE_FILE = "state.safetensors"  # a full PPO state (`training_state`)
+KINDS = ("expert", "student", "unfinished")
 EVAL_ENVS = 256
 EVAL_SEED = 1
 """The protocol every zoo evaluation uses (the `evaluate` command's defaults): curriculum 1, up to
@@ -57,7 +59,7 @@ class Entry:
 
     @property
     def weights(self) -> Path:
-        return self.folder / (ACTOR if self.kind == "expert" else URMA_FILE)
+        return self.folder / {"expert": ACTOR, "student": URMA_FILE, "unfinished": STATE_FILE}[self.kind]
 
 
 def sha256(path: Path) -> str:
@@ -72,10 +74,14 @@ def expert_id(robot: str) -> str:
     return f"expert/{RobotId.parse(robot)}"
 
 
+def unfinished_id(robot: str) -> str:
+    return f"unfinished/{RobotId.parse(robot)}"
+
+
 def _read_entry(folder: Path, entry_id: str) -> Entry:
     data = read_json(folder / ENTRY, "zoo entry")
-    if not isinstance(data, dict) or data.get("kind") not in ("expert", "student") or not isinstance(data.get("files"), dict):
-        raise GenbotError(f"zoo entry {folder / ENTRY}: not a GenBot zoo entry (needs kind expert|student and files)")
+    if not isinstance(data, dict) or data.get("kind") not in KINDS or not isinstance(data.get("files"), dict):
+        raise GenbotError(f"zoo entry {folder / ENTRY}: not a GenBot zoo entry (needs kind {'|'.join(KINDS)} and files)")
     return Entry(entry_id, folder, data)
 
 
@@ -210,24 +216,25 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
             "files": {ACTOR: _file_record(tmp / ACTOR)}, "added": _now(),
         }
         if training_state:
-            training_state_file.save(load_checkpoint(run / LATEST), tmp / training_state_file.STATE_FILE)
-            data["files"][training_state_file.STATE_FILE] = _file_record(tmp / training_state_file.STATE_FILE)
+            training_state_file.save(load_checkpoint(run / LATEST), tmp / STATE_FILE)
+            data["files"][STATE_FILE] = _file_record(tmp / STATE_FILE)
         atomic_write_json(tmp / ENTRY, data)
     return _read_entry(folder, entry_id)
 
 
 def restore_run(entry_id: str, run: Path, root: Path | None = None) -> bool:
-    """Rebuild an expert's finished run folder from its zoo entry's training state (checkpoint,
-    config, metrics), so that `train-expert --resume` continues it; False if the entry keeps no
-    training state. The earlier iterations' progress rows are not kept: their training seconds are."""
+    """Rebuild an expert's run folder from a zoo entry's training state (a below-gate expert's or an
+    unfinished run's: checkpoint, config, metrics), so that `train-expert --resume` continues it;
+    False if the entry keeps no training state. The earlier iterations' progress rows are not kept:
+    their training seconds are."""
     from genbot.experts.train import LATEST
     from genbot.zoo import training_state as training_state_file
 
     entry = get(entry_id, root)
-    if training_state_file.STATE_FILE not in entry.data["files"]:
+    if STATE_FILE not in entry.data["files"]:
         return False
     check_files(entry)
-    state = training_state_file.load(entry.folder / training_state_file.STATE_FILE)
+    state = training_state_file.load(entry.folder / STATE_FILE)
     run.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(run / LATEST, state)
     atomic_write_json(run / "config.json", entry.data["config"])
@@ -239,15 +246,63 @@ def restore_run(entry_id: str, run: Path, root: Path | None = None) -> bool:
     return True
 
 
+def add_unfinished(run: Path, root: Path | None = None) -> Entry:
+    """Store an expert run that stopped before its last iteration (a stopped session, a killed
+    job): its full PPO state and config, no evaluation, as `unfinished/<class>/<index>`. A study on
+    any machine continues it (`restore_run`) instead of training the robot again, and drops it when
+    the expert's own entry is added. An interrupted run records no wall time, so its training
+    seconds (collect + update of every iteration) stand for it."""
+    from genbot.experts.train import LATEST, load_checkpoint, training_complete
+    from genbot.zoo import training_state as training_state_file
+
+    root, run = Path(root or default_root()), Path(run)
+    if not (run / LATEST).is_file():
+        raise GenbotError(f"run {run}: holds no checkpoint ({LATEST}) to keep")
+    config = read_json(run / "config.json", "run config")
+    if training_complete(run, int(config["iterations"])):
+        raise GenbotError(f"run {run}: finished all {config['iterations']} iterations; store it with genbot zoo add-expert")
+    robot = str(config["robot"])
+    entry_id = unfinished_id(robot)
+    state = load_checkpoint(run / LATEST)
+    done = int(state["iter"]) + 1
+    progress = [r for r in read_jsonl(run / "progress.jsonl") if r["iteration"] < done]
+    earlier = read_json(run / "metrics.json", "run metrics") if (run / "metrics.json").is_file() else {}
+    seconds = earlier.get("train_seconds_restored", 0.0) + sum(r["/perf/collect_s"] + r["/perf/update_s"] for r in progress)
+    with atomic_dir(root / entry_id) as tmp:
+        training_state_file.save(state, tmp / STATE_FILE)
+        data = {
+            "id": entry_id, "kind": "unfinished", "robot": robot, "robot_class": config.get("robot_class"),
+            "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"), "iterations": done,
+            "target_iterations": int(config["iterations"]),
+            "env_steps": done * config["expert"]["num_envs"] * config["expert"]["num_steps_per_env"],
+            "wall_seconds": seconds, "train_seconds": seconds, "machine": config.get("machine") or _this_machine(),
+            "config": config, "commit": config.get("commit") or project_commit(),
+            "files": {STATE_FILE: _file_record(tmp / STATE_FILE)}, "added": _now(),
+        }
+        atomic_write_json(tmp / ENTRY, data)
+    return _read_entry(root / entry_id, entry_id)
+
+
+def remove(entry_id: str, root: Path | None = None) -> bool:
+    """Delete an entry's folder (an unfinished run once its expert is in the zoo); False if absent."""
+    import shutil
+
+    root = Path(root or default_root())
+    if not (root / entry_id / ENTRY).is_file():
+        return False
+    shutil.rmtree(root / entry_id)
+    return True
+
+
 def drop_training_state(entry_id: str, root: Path | None = None) -> Entry:
     """The entry without its training state (an expert that passed the gate trains no further)."""
     from genbot.zoo import training_state as training_state_file
 
     entry = get(entry_id, root)
-    if training_state_file.STATE_FILE in entry.data["files"]:
-        data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != training_state_file.STATE_FILE}}
+    if STATE_FILE in entry.data["files"]:
+        data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != STATE_FILE}}
         atomic_write_json(entry.folder / ENTRY, data)
-        (entry.folder / training_state_file.STATE_FILE).unlink()
+        (entry.folder / STATE_FILE).unlink()
     return get(entry_id, root)
 
 
@@ -293,10 +348,16 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
 def verify(root: Path | None = None) -> list[tuple[str, str]]:
     """(id, problem or 'ok') for every entry: hashes, that it loads, that it fits its robots' layout."""
     out = []
+    from genbot.zoo import training_state as training_state_file
+
     for entry in entries(root):
         try:
             check_files(entry)
-            _check_layout(entry)
+            if entry.kind == "unfinished":  # a training state: it loads, for a robot this project knows
+                training_state_file.load(entry.weights)
+                RobotId.parse(entry.data["robot"])
+            else:
+                _check_layout(entry)
             out.append((entry.id, "ok"))
         except GenbotError as e:
             out.append((entry.id, str(e)))

@@ -1,6 +1,7 @@
-"""A below-gate expert's full PPO state (actor, critic, normalisers, optimiser moments, curriculum)
-kept in its zoo entry, so that its second chance continues it on any machine instead of training
-it again from scratch (1,000 iterations, about 42 minutes on 2 cores).
+"""A full PPO state (actor, critic, normalisers, optimiser moments, curriculum) as a zoo file
+(`store.STATE_FILE`): a below-gate expert's, so that its second chance continues it on any machine
+instead of training it again from scratch (1,000 iterations, about 42 minutes on 2 cores), and an
+unfinished run's, so that a stopped session's expert goes on in the next one.
 
 The checkpoint is a nested dict of tensors and plain values. It is stored as safetensors (no
 pickle, so a stored file cannot run code when loaded): the tensors under their '/'-joined paths,
@@ -17,7 +18,6 @@ import torch
 
 from genbot.errors import GenbotError
 
-STATE_FILE = "state.safetensors"
 _TREE = "genbot_training_state"
 _TENSOR = "__tensor__"
 
