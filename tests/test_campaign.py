@@ -207,3 +207,39 @@ def test_a_stopped_expert_run_goes_on_from_the_zoo_on_a_fresh_machine(tmp_path):
     assert store.get("expert/quadruped/0011", zoo).data["iterations"] == 4 and not (zoo / kept.id).exists()
     with pytest.raises(GenbotError, match="finished all 4 iterations"):
         store.add_unfinished(done, zoo)
+
+
+def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
+    """Elsewhere, an expert below the gate after its budget of 2 was kept with its state, and its
+    extension to 6 stopped after 4 and was kept as unfinished. A fresh machine continues from 4,
+    the furthest state the zoo holds, not from 2."""
+    from genbot.experts.config import expert_config
+    from genbot.experts.fanout import run_experts
+    from genbot.experts.train import train_expert
+    from genbot.generate.importer import import_robot
+    from genbot.io import read_json
+    from genbot.resources import StageResources
+    from genbot.study.campaign import run_campaign
+    from genbot.zoo import store
+
+    plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
+                        "expert_extend_to": 6})
+    elsewhere, zoo = tmp_path / "elsewhere", tmp_path / "zoo"
+    run_experts(["quadruped/11"], elsewhere, plan.expert_preset, StageResources(), iterations=2, num_envs=plan.expert_envs,
+                overrides={"seed": plan.expert_seed})
+    run = elsewhere / "quadruped" / "0011"
+    store.add_expert(run, zoo, envs=8, training_state=True)
+
+    def stop(row):
+        if row["iteration"] == 4:
+            raise RuntimeError("stopped")
+
+    with pytest.raises(RuntimeError, match="stopped"):
+        train_expert(import_robot("quadruped/11"), run, expert_config("cpu", num_envs=plan.expert_envs, seed=plan.expert_seed, save_interval=2),
+                     iterations=6, resume=True, robot_source="quadruped/0011", on_iteration=stop)
+    assert store.add_unfinished(run, zoo).data["iterations"] == 4
+
+    run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lambda m: None)
+    metrics = read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")
+    assert metrics["resumed_at"] == 4 and metrics["iterations"] == 6 and metrics["restored_from"] == "unfinished/quadruped/0011"
+    assert store.get("expert/quadruped/0011", zoo).data["iterations"] == 6 and not (zoo / "unfinished").joinpath("quadruped", "0011").exists()

@@ -133,6 +133,15 @@ def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
 
 
+def _furthest_state(root: Path, rid: str) -> str:
+    """The entry to continue a below-gate expert from: its own (the first budget's end) or, where a
+    stopped extension was kept further along, the unfinished one."""
+    expert, unfinished = store.expert_id(rid), store.unfinished_id(rid)
+    if (root / unfinished / store.ENTRY).is_file() and store.get(unfinished, root).data["iterations"] > store.get(expert, root).data["iterations"]:
+        return unfinished
+    return expert
+
+
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) training robots, in plan order, that the zoo lacks
@@ -175,8 +184,9 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     if plan.expert_extend_to is not None:
         extend = [r for r in todo if _extendable(plan, root, r)]
         for r in extend:  # continued from the zoo's training state where this machine lacks the run
-            if not training_complete(work.expert(r)) and store.restore_run(store.expert_id(r), work.expert(r), root):
-                log(f"  {store.expert_id(r)}: training state restored from the zoo")
+            source = _furthest_state(root, r)
+            if not training_complete(work.expert(r)) and store.restore_run(source, work.expert(r), root):
+                log(f"  {source}: training state restored from the zoo")
         train(extend, plan.expert_extend_to, "below the gate, training on")
 
 
