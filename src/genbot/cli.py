@@ -414,9 +414,11 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
         if not getattr(policy, "robot", None):
             raise GenbotError(f"expert {spec}: does not name its robot (online distillation needs an expert run or zoo entry)")
         names.append(policy.robot)
+    from genbot.policy.student import URMAPolicy
     from genbot.zoo import resolve
 
-    init = _urma(args.init) if args.init else None
+    init_file = resolve(args.init) if args.init else None
+    init = URMAPolicy(init_file) if init_file else None
     model = URMA_PRESETS[args.model or "paper"] if init is None else init.model.cfg
     if init is not None and args.model and URMA_PRESETS[args.model] != model:
         raise GenbotError(f"--model {args.model}: the warm start {args.init} is another size; leave --model out with --init")
@@ -433,7 +435,7 @@ def cmd_distill_online(args: argparse.Namespace) -> None:
             progress.update(task, completed=row["round"] + 1, status=f"beta {row['beta']:.2f} loss {row['loss']:.4f}{val}")
 
         metrics = dagger([(n, _robot(n)) for n in names], policies, args.out, cfg, on_round=update,
-                         init=resolve(args.init) if args.init else None)
+                         init=init_file)
     console.print(f"best validation return {metrics['best_val_return']:.2f} in {metrics['wall_seconds']:.0f} s; student {args.out / 'best.pt'}")
 
 

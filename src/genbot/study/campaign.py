@@ -106,7 +106,7 @@ def expert_entries(plan: CountPlan, root: Path) -> tuple[dict[str, store.Entry],
     have: dict[str, store.Entry] = {}
     for rid in plan.robot_ids(plan.train):
         entry_id = store.expert_id(rid)
-        if (root / entry_id / store.ENTRY).is_file():
+        if store.has(entry_id, root):
             have[rid] = store.get(entry_id, root)
     prefix: dict[str, store.Entry] = {}
     for rid in plan.robot_ids(plan.train):
@@ -122,7 +122,7 @@ def expert_return(entry: store.Entry) -> float:
 
 def _in_zoo(root: Path, rid: str) -> bool:
     """Whether the zoo holds an expert entry for `rid`."""
-    return (root / store.expert_id(rid) / store.ENTRY).is_file()
+    return store.has(store.expert_id(rid), root)
 
 
 def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
@@ -133,13 +133,15 @@ def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
 
 
-def _furthest_state(root: Path, rid: str) -> str:
-    """The entry to continue a below-gate expert from: its own (the first budget's end) or, where a
-    stopped extension was kept further along, the unfinished one."""
+def _furthest_state(root: Path, rid: str) -> str | None:
+    """The zoo entry to continue `rid`'s training from: the unfinished run where one was kept further
+    along than the expert's own entry (or the robot has none yet), else the expert's entry (a
+    below-gate expert's state, kept for its second chance), else None."""
     expert, unfinished = store.expert_id(rid), store.unfinished_id(rid)
-    if (root / unfinished / store.ENTRY).is_file() and store.get(unfinished, root).data["iterations"] > store.get(expert, root).data["iterations"]:
+    if store.has(unfinished, root) and (not store.has(expert, root) or
+                                        store.get(unfinished, root).data["iterations"] > store.get(expert, root).data["iterations"]):
         return unfinished
-    return expert
+    return expert if store.has(expert, root) else None
 
 
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
@@ -173,21 +175,15 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
             run_experts(ids, work.experts, plan.expert_preset, resources.experts, iterations=iterations,
                         num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
 
-    from genbot.experts.train import LATEST, training_complete  # torch: not at import (the CLI's parser reads this module)
+    from genbot.experts.train import LATEST  # torch: not at import (the CLI's parser reads this module)
 
-    new = [r for r in todo if not _in_zoo(root, r)]
-    for r in new:  # a run stopped on another machine goes on from the zoo's unfinished entry
-        if not (work.expert(r) / LATEST).is_file() and (root / store.unfinished_id(r) / store.ENTRY).is_file():
-            store.restore_run(store.unfinished_id(r), work.expert(r), root)
-            log(f"  {store.unfinished_id(r)}: training state restored from the zoo")
-    train(new, plan.expert_iterations, "training")
+    for r in todo:  # where this machine lacks the run, it goes on from the furthest state the zoo keeps
+        source = _furthest_state(root, r)
+        if source and not (work.expert(r) / LATEST).is_file() and store.restore_run(source, work.expert(r), root):
+            log(f"  {source}: training state restored from the zoo")
+    train([r for r in todo if not _in_zoo(root, r)], plan.expert_iterations, "training")
     if plan.expert_extend_to is not None:
-        extend = [r for r in todo if _extendable(plan, root, r)]
-        for r in extend:  # continued from the zoo's training state where this machine lacks the run
-            source = _furthest_state(root, r)
-            if not training_complete(work.expert(r)) and store.restore_run(source, work.expert(r), root):
-                log(f"  {source}: training state restored from the zoo")
-        train(extend, plan.expert_extend_to, "below the gate, training on")
+        train([r for r in todo if _extendable(plan, root, r)], plan.expert_extend_to, "below the gate, training on")
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")

@@ -165,6 +165,11 @@ def _robots(n: int) -> str:
     return f"{n} test robot{'' if n == 1 else 's'}"
 
 
+def _count_keys(row: dict[str, Any]) -> list[str]:
+    """A per-robot row's columns of student returns per count (`n3`, `n1`), not their fall fractions."""
+    return [k for k in row if k.startswith("n") and not k.endswith("fraction")]
+
+
 def _limited(traits: dict[str, Any]) -> str:
     return "none" if traits["limit"] == "none" else "limited"
 
@@ -172,7 +177,7 @@ def _limited(traits: dict[str, Any]) -> str:
 def by_trait(per_robot: list[dict[str, Any]], passed_traits: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Test returns grouped by knee count and by whether a knee is limited, beside how many passed
     experts share the trait: a group the training pool never shows is where a student is extrapolating."""
-    keys = [k for k in (per_robot[0] if per_robot else {}) if k == "zero_action" or (k.startswith("n") and not k.endswith("fraction"))]
+    keys = ["zero_action", *_count_keys(per_robot[0])] if per_robot else []
     groups = []
     for trait, value_of in (("knees", lambda t: t["knees"]), ("knee limit", _limited)):
         for value in sorted({value_of(r) for r in per_robot}, key=str):
@@ -284,14 +289,14 @@ def markdown(summary: dict[str, Any]) -> str:
               for e in summary["experts"]]
     if summary["beyond_prefix"]:
         lines += ["", f"In the zoo but after the first missing expert of the plan's order (unused): {', '.join(summary['beyond_prefix'])}."]
-    keys = [k for k in (summary["per_robot"][0] if summary["per_robot"] else {}) if k.startswith("n") and not k.endswith("fraction")]
+    keys = _count_keys(summary["per_robot"][0]) if summary["per_robot"] else []
     lines += ["", "## Test robots", "", "| robot | knees | knee limit | geometry | zero action | " + " | ".join(keys) + " |",
               "|---|---|---|---|---|" + "---|" * len(keys)]
     lines += [f"| {r['robot']} | {r['knees']} | {r['limit']} | {r['geometry']} | {_f(r['zero_action'])} | "
               + " | ".join(_f(r[k]) for k in keys) + " |" for r in summary["per_robot"]]
     groups = summary.get("by_trait") or []
     if groups:
-        gkeys = [k for k in groups[0] if k == "zero_action" or k.startswith("n")]
+        gkeys = ["zero_action", *_count_keys(groups[0])]
         lines += ["", "## Test robots by trait", "",
                   "Mean test return over the test robots that share a trait, beside how many passed experts (the training pool) share it.", "",
                   "| trait | value | test robots | passed experts | " + " | ".join(k.replace("_", " ") for k in gkeys) + " |",

@@ -78,6 +78,16 @@ def unfinished_id(robot: str) -> str:
     return f"unfinished/{RobotId.parse(robot)}"
 
 
+def has(entry_id: str, root: Path | None = None) -> bool:
+    """Whether the zoo holds the entry `entry_id`."""
+    return (Path(root or default_root()) / entry_id / ENTRY).is_file()
+
+
+def _train_seconds(metrics: dict[str, Any], progress: list[dict[str, Any]]) -> float:
+    """A run's training seconds: what a restore carried over plus collect + update of its progress rows."""
+    return metrics.get("train_seconds_restored", 0.0) + sum(r.get("/perf/collect_s", 0.0) + r.get("/perf/update_s", 0.0) for r in progress)
+
+
 def _read_entry(folder: Path, entry_id: str) -> Entry:
     data = read_json(folder / ENTRY, "zoo entry")
     if not isinstance(data, dict) or data.get("kind") not in KINDS or not isinstance(data.get("files"), dict):
@@ -207,8 +217,7 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
             "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"),
             "iterations": metrics["iterations"], "env_steps": metrics["env_steps"],
             "wall_seconds": metrics["wall_seconds"],
-            "train_seconds": metrics.get("train_seconds_restored", 0.0)
-            + sum(r.get("/perf/collect_s", 0.0) + r.get("/perf/update_s", 0.0) for r in progress),
+            "train_seconds": _train_seconds(metrics, progress),
             "machine": config.get("machine") or _this_machine(),
             "evaluation": evaluation_record(result, envs, seed),
             "final_train_return": metrics.get("final_train_return"), "final_curriculum": metrics.get("final_curriculum"),
@@ -267,7 +276,7 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     done = int(state["iter"]) + 1
     progress = [r for r in read_jsonl(run / "progress.jsonl") if r["iteration"] < done]
     earlier = read_json(run / "metrics.json", "run metrics") if (run / "metrics.json").is_file() else {}
-    seconds = earlier.get("train_seconds_restored", 0.0) + sum(r["/perf/collect_s"] + r["/perf/update_s"] for r in progress)
+    seconds = _train_seconds(earlier, progress)
     with atomic_dir(root / entry_id) as tmp:
         training_state_file.save(state, tmp / STATE_FILE)
         data = {
@@ -288,7 +297,7 @@ def remove(entry_id: str, root: Path | None = None) -> bool:
     import shutil
 
     root = Path(root or default_root())
-    if not (root / entry_id / ENTRY).is_file():
+    if not has(entry_id, root):
         return False
     shutil.rmtree(root / entry_id)
     return True
@@ -296,8 +305,6 @@ def remove(entry_id: str, root: Path | None = None) -> bool:
 
 def drop_training_state(entry_id: str, root: Path | None = None) -> Entry:
     """The entry without its training state (an expert that passed the gate trains no further)."""
-    from genbot.zoo import training_state as training_state_file
-
     entry = get(entry_id, root)
     if STATE_FILE in entry.data["files"]:
         data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != STATE_FILE}}
@@ -347,9 +354,9 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
 
 def verify(root: Path | None = None) -> list[tuple[str, str]]:
     """(id, problem or 'ok') for every entry: hashes, that it loads, that it fits its robots' layout."""
-    out = []
     from genbot.zoo import training_state as training_state_file
 
+    out = []
     for entry in entries(root):
         try:
             check_files(entry)
