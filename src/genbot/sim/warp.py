@@ -38,9 +38,9 @@ class WarpSim(BatchedSim):
         with wp.ScopedDevice(self._wp_device):
             fields = [f for f in PARAM_FIELDS if not f.startswith("opt.")]
             self.m = mjw.put_model(model, batch_sizes={f: num_envs for f in fields})
-            # Newton meeting its line-search limit (20) now and then is normal and silent in C
-            # MuJoCo; mujoco-warp prints two lines each time, which buries every log.
-            self.m.opt.warn_overflow &= ~mjw.OverflowType.LS_ITERATIONS
+            # The solver or its line search meeting their iteration limits now and then is normal
+            # and silent in C MuJoCo; mujoco-warp prints two lines each time, burying every log.
+            self.m.opt.warn_overflow &= ~(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
             # Option fields are not in put_model's batch_sizes; kernels index them modulo their
             # leading size, so a tiled copy makes them per world too.
             for name in (f[4:] for f in PARAM_FIELDS if f.startswith("opt.")):
