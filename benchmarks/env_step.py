@@ -6,7 +6,8 @@ while the `mujoco.batch` physics calls inside it (`Batch.step(nstep=4)` on the s
 very same states) are timed on their own. The raw ceiling is envs x steps / physics seconds, the
 env figure envs x steps / total seconds, so the ratio is the share of the ceiling the env keeps.
 (A separate raw loop would simulate other states: fallen robots lying still are cheaper than
-robots being reset and falling.) Target: at least 0.70. Baseline: the same env with the floor in
+robots being reset and falling.) Target (issue 26): at least 0.90. OpenMP waits passively, as under
+the CLI. Baseline: the same env with the floor in
 MuJoCo's broadphase instead of explicit floor pairs (`EnvConfig.floor_pairs=False`, bit-identical
 physics); the two alternate in rounds, so a noisy machine slows both alike, and the last column is
 the ratio of their median physics rates. Run: .venv/bin/python benchmarks/env_step.py
@@ -16,10 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 
-import torch
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as `genbot` sets it: before torch loads OpenMP
+
+import torch  # noqa: E402
 
 from genbot.envs import EnvConfig, LocomotionEnv
 from genbot.generate.importer import import_robot

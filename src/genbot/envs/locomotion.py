@@ -10,6 +10,9 @@ Implements rsl-rl-lib's VecEnv: observation groups `actor` and `critic`, `time_o
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from typing import Iterator
+
 import torch
 from tensordict import TensorDict
 
@@ -36,6 +39,23 @@ except ImportError:  # pragma: no cover
     VecEnv = object
 
 
+@contextmanager
+def _one_torch_thread(device: torch.device) -> Iterator[None]:
+    """Run a step's torch work on one thread when it runs on the CPU. It is a few hundred ops on
+    [num_envs, ~20] tensors; on two threads every one that goes parallel wakes the pool, and
+    `read_state` took 3.7-5.2 ms instead of 1.9 (quadruped/8, 512 envs, 2 cores). The physics
+    runs on MuJoCo's own threads either way, and the result does not depend on the thread count."""
+    threads = torch.get_num_threads()
+    if device.type != "cpu" or threads == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 class LocomotionEnv(VecEnv):
     def __init__(self, robot: RobotModel, cfg: EnvConfig = EnvConfig()) -> None:
         self.cfg = cfg
@@ -54,7 +74,7 @@ class LocomotionEnv(VecEnv):
         self._kp = torch.full((self.scene.num_joints,), robot.description.kp, device=self.device)
         self._kd = torch.full((self.scene.num_joints,), robot.description.kd, device=self.device)
         self.coefficients = rewards.coefficients(cfg.reward_preset, self.robot_class, cfg.reward_overrides)
-        self.reward_terms = rewards.at_full_weight(rewards.TERMS, cfg.full_weight_penalties)
+        self.reward_weights = rewards.weights(rewards.at_full_weight(rewards.TERMS, cfg.full_weight_penalties), self.coefficients, self.device)
         self.dt = cfg.control_dt
         zeros = lambda *s, **k: torch.zeros(*s, device=self.device, **k)  # noqa: E731
         self.episode_length_buf = zeros(n, dtype=torch.long)  # the time-out clock
@@ -65,7 +85,7 @@ class LocomotionEnv(VecEnv):
         self.last_qd = zeros(n, j)
         self.air_time, self.last_contact = zeros(n, f), zeros(n, f, dtype=torch.bool)
         self.tracking_error_sum = zeros(n)
-        self.episode_return, self.episode_terms = zeros(n), {k: zeros(n) for k in rewards.TERMS}
+        self.episode_return, self.episode_terms = zeros(n), zeros(len(self.reward_weights.names), n)  # per active term
         self.nonfinite_resets = 0
         self.down = torch.tensor([0.0, 0.0, -1.0], device=self.device).expand(n, 3)
         self.dr = DomainRandomization(cfg.randomization, self.scene, self.sim, self.gen, self.device)
@@ -98,8 +118,7 @@ class LocomotionEnv(VecEnv):
         self.episode_steps[ids] = 0
         self.tracking_error_sum[ids] = 0.0
         self.episode_return[ids] = 0.0
-        for v in self.episode_terms.values():
-            v[ids] = 0.0
+        self.episode_terms[:, ids] = 0.0
         commands.resample(self, ids)
         self.sim.forward(ids.to(self.sim.device))
 
@@ -141,6 +160,10 @@ class LocomotionEnv(VecEnv):
         sim.ctrl[:] = (target + dr.joint_offset).to(sim.device, dtype)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        with _one_torch_thread(self.device):
+            return self._step(actions)
+
+    def _step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         cfg = self.cfg
         self._apply_actions(actions)
         self.sim.step(cfg.decimation)
@@ -166,7 +189,7 @@ class LocomotionEnv(VecEnv):
             feet_y_target=self.scene.feet_y_target, foot_pairs=self.scene.foot_pairs,
         )
         self.last_qd = s["qd"]
-        reward, terms = rewards.total(self.reward_terms, self.coefficients, step_state, self.dt, self.curriculum)
+        reward, terms = rewards.total(self.reward_weights, step_state, self.dt, self.curriculum)
         reward = torch.where(bad, torch.zeros_like(reward), reward)
         self.episode_return += reward
         self.tracking_error_sum += xy_tracking_error(self.commands, s["lin_vel"], cap=2.0)
@@ -188,14 +211,12 @@ class LocomotionEnv(VecEnv):
         self._obs = observations.observe(self)
         return self._obs, reward, dones, extras
 
-    def _log(self, terms, done_ids, truncated, bad, airborne_pairs) -> dict[str, float]:
-        """The step's logged means, each group reduced in one stacked operation (the logging took
-        0.6 of the env's 9 ms of own work per step with a mean per term, 0.4 now: quadruped/8,
-        512 envs, cProfile)."""
-        for name, value in terms.items():
-            self.episode_terms[name] += value
-        means = lambda rows: torch.stack(rows).float().mean(1).tolist()  # noqa: E731
-        log = dict(zip((f"/reward/{k}" for k in terms), means(list(terms.values()))))
+    def _log(self, terms: torch.Tensor, done_ids, truncated, bad, airborne_pairs) -> dict[str, float]:
+        """The step's logged means, each group reduced in one operation over its stacked rows
+        (`terms`: the active reward terms' contributions, [T, N])."""
+        self.episode_terms += terms
+        names = self.reward_weights.names
+        log = dict(zip((f"/reward/{k}" for k in names), terms.float().mean(1).tolist()))
         # the gait, at any curriculum (T15's logged value is scaled by c)
         log.update({f"/gait/pair_airborne_{i}": v for i, v in enumerate(airborne_pairs.float().mean(0).tolist())})
         log["/env/curriculum"] = float(self.curriculum.mean())
@@ -204,8 +225,8 @@ class LocomotionEnv(VecEnv):
             episode = {"/episode/return": self.episode_return[done_ids], "/episode/length": self.episode_steps[done_ids].float(),
                        "/episode/timeout_fraction": truncated[done_ids].float(),
                        "/episode/xy_tracking_error": curriculum.episode_tracking_error(self, done_ids)}
-            episode.update({f"/episode_reward/{name}": value[done_ids] for name, value in self.episode_terms.items() if name in terms})
-            log.update(zip(episode, means(list(episode.values()))))
+            rows = torch.cat([torch.stack(list(episode.values())), self.episode_terms[:, done_ids]])
+            log.update(zip([*episode, *(f"/episode_reward/{k}" for k in names)], rows.mean(1).tolist()))
         return log
 
     # ---------------------------------------------------------------- views

@@ -194,21 +194,35 @@ def at_full_weight(terms: dict[str, RewardTerm], penalties: tuple[str, ...]) -> 
     return {name: replace(term, curriculum_scaled=False) if name in penalties else term for name, term in terms.items()}
 
 
-def total(terms: dict[str, RewardTerm], coefficients: dict[str, float], s: StepState, dt: float, curriculum: torch.Tensor,
-          ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """The step reward clipped at 0 (App. A) and each active term's contribution: coef x term x dt, times c
-    for the curriculum-scaled terms."""
+@dataclass(frozen=True)
+class Weights:
+    """The active terms (coefficient != 0) in TERMS order, with their coefficients and curriculum
+    scaling as [T, 1] columns: built once per env, so a step weighs all terms in three ops."""
+
+    names: tuple[str, ...]
+    fns: tuple[Callable[[StepState], torch.Tensor], ...]
+    coefficient: torch.Tensor  # [T, 1] float32
+    scaled: torch.Tensor  # [T, 1] bool
+
+
+def weights(terms: dict[str, RewardTerm], coefficients: dict[str, float], device: torch.device | str) -> Weights:
+    active = [(name, term) for name, term in terms.items() if coefficients[name] != 0.0]
+    return Weights(
+        names=tuple(name for name, _ in active), fns=tuple(term.fn for _, term in active),
+        coefficient=torch.tensor([[coefficients[name]] for name, _ in active], dtype=torch.float32, device=device),
+        scaled=torch.tensor([[term.curriculum_scaled] for _, term in active], dtype=torch.bool, device=device),
+    )
+
+
+def total(w: Weights, s: StepState, dt: float, curriculum: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The step reward clipped at 0 (App. A) and each active term's contribution [T, N]: coef x term
+    x dt, times c for the curriculum-scaled terms. The sum runs term by term, in TERMS order (a
+    reduction over the stacked terms rounds differently)."""
+    values = torch.stack([fn(s) for fn in w.fns]) * w.coefficient * dt
+    values = values * torch.where(w.scaled, curriculum, 1.0)
     out = torch.zeros_like(curriculum)
-    values = {}
-    for name, term in terms.items():
-        coef = coefficients[name]
-        if coef == 0.0:
-            continue
-        value = coef * term.fn(s) * dt
-        if term.curriculum_scaled:
-            value = value * curriculum
-        values[name] = value
-        out += value
+    for row in values:
+        out += row
     return out.clamp(min=0.0), values
 
 

@@ -66,6 +66,8 @@ class Scene:
     feet: torch.Tensor  # body ids [F]
     qpos_adr: torch.Tensor  # [J]
     dof_adr: torch.Tensor  # [J]
+    q_cols: slice | torch.Tensor  # qpos_adr as a slice where consecutive (a view, not a gather)
+    qd_cols: slice | torch.Tensor  # dof_adr likewise
     contact_bodies: torch.Tensor  # body ids [B] with a floor-contact sensor (every robot body), in order
     contact_sensor_adr: int  # start of B consecutive (found, force x3) blocks
     foot_slots: torch.Tensor  # [F] positions of the feet within contact_bodies
@@ -84,6 +86,12 @@ class Scene:
     @property
     def num_joints(self) -> int:
         return len(self.qpos_adr)
+
+
+def _columns(adr: torch.Tensor) -> slice | torch.Tensor:
+    """`adr` as a slice when its addresses are consecutive, else itself."""
+    first = int(adr[0]) if len(adr) else 0
+    return slice(first, first + len(adr)) if torch.equal(adr.cpu(), torch.arange(first, first + len(adr))) else adr
 
 
 def _feet_y_distance(model: mujoco.MjModel, robot: RobotModel, feet: list[int], pairs) -> float:
@@ -128,12 +136,15 @@ def build_scene(robot: RobotModel, device: str | torch.device = "cpu", floor_pai
     def t(x, dtype=torch.float32):
         return torch.as_tensor(np.asarray(x), dtype=dtype, device=device)
 
+    qpos_adr, dof_adr = t(model.jnt_qposadr[ids], torch.long), t(model.jnt_dofadr[ids], torch.long)
     return Scene(
         model=model,
         trunk=mujoco.mj_name2id(model, body, desc.trunk_body),
         feet=t(feet, torch.long),
-        qpos_adr=t(model.jnt_qposadr[ids], torch.long),
-        dof_adr=t(model.jnt_dofadr[ids], torch.long),
+        qpos_adr=qpos_adr,
+        dof_adr=dof_adr,
+        q_cols=_columns(qpos_adr),
+        qd_cols=_columns(dof_adr),
         contact_bodies=t([mujoco.mj_name2id(model, body, b) for b in robot_bodies], torch.long),
         contact_sensor_adr=sensor_adr(f"contact_{robot_bodies[0]}"),
         foot_slots=t([robot_bodies.index(f) for f in desc.foot_bodies], torch.long),

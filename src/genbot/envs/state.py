@@ -27,37 +27,43 @@ def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) 
 def read_state(env: EnvView, ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """Joint and trunk state in the trunk frame, contacts (a body touches when its contact sensor
     reads > 1 N, as released) and the feet's lateral positions; of every env, or of the envs `ids`
-    only (every quantity is per env, so their rows are the same numbers either way)."""
+    only (every quantity is per env, so their rows are the same numbers either way).
+
+    Each step runs this on every env, so it keeps its op count low: the contact forces' norms once
+    for all bodies (a vector's norm does not depend on the layout it is read from, so the feet's are
+    the same numbers), one rotation into the trunk frame for gravity, the trunk's velocity and the
+    feet, and joint columns as slices where the joints' addresses are consecutive."""
     sim, scene = env.sim, env.scene
-    rows = slice(None) if ids is None else ids.to(sim.device)
-    get = lambda t: t[rows].to(env.device, torch.float32)  # noqa: E731
+    rows = None if ids is None else ids.to(sim.device)
+    get = lambda t: (t if rows is None else t[rows]).to(env.device, torch.float32)  # noqa: E731
     qpos, qvel = get(sim.qpos), get(sim.qvel)
     quat = qpos[:, 3:7]
     sensors = get(sim.sensordata)
     nb = len(scene.contact_bodies)
     blocks = sensors[:, scene.contact_sensor_adr : scene.contact_sensor_adr + 4 * nb].reshape(-1, nb, 4)
-    touching = (blocks[..., 0] > 0) & (blocks[..., 1:].norm(dim=-1) > 1.0)  # [N, B]
-    feet = blocks[:, scene.foot_slots]
+    force = blocks[..., 1:].norm(dim=-1)  # [N, B]
+    touching = (blocks[..., 0] > 0) & (force > 1.0)
     nonfoot = touching.clone()
     nonfoot[:, scene.foot_slots] = False
-    gravity = quat_rotate_inverse(quat, env.down[: len(quat)])
     xpos = get(sim.xpos)
-    feet_local = quat_rotate_inverse(quat, xpos[:, scene.feet] - xpos[:, scene.trunk : scene.trunk + 1])
+    world = torch.cat([env.down[: len(quat), None], qvel[:, None, 0:3], xpos[:, scene.feet] - xpos[:, scene.trunk : scene.trunk + 1]], 1)
+    local = quat_rotate_inverse(quat, world)  # [N, 2 + F, 3]
+    gravity = local[:, 0]
     return {
         "qpos": qpos,
-        "q": qpos[:, scene.qpos_adr],
-        "qd": qvel[:, scene.dof_adr],
+        "q": qpos[:, scene.q_cols],
+        "qd": qvel[:, scene.qd_cols],
         "height": qpos[:, 2],
-        "lin_vel": quat_rotate_inverse(quat, qvel[:, 0:3]),
+        "lin_vel": local[:, 1],
         "ang_vel": qvel[:, 3:6],  # the free joint's angular velocity is already in the body frame
         "gravity": gravity,
         "roll_pitch": torch.stack([torch.atan2(gravity[:, 1], -gravity[:, 2]), torch.asin((-gravity[:, 0]).clamp(-1, 1))], 1),
         "torque": get(sim.actuator_force),
-        "foot_force": feet[..., 1:].norm(dim=-1),
+        "foot_force": force[:, scene.foot_slots],
         "contact": touching[:, scene.foot_slots],
         "nonfoot_contact": nonfoot.any(1),
         "self_contact": sensors[:, scene.self_sensor_adr] > 0,
-        "feet_y": feet_local[..., 1],
+        "feet_y": local[:, 2:, 1],
     }
 
 

@@ -56,5 +56,5 @@ class CpuSim(BatchedSim):
         return self._params[name]
 
     def nonfinite(self) -> torch.Tensor:
-        bad = ~(torch.isfinite(self.qpos).all(1) & torch.isfinite(self.qvel).all(1))
-        return bad | torch.from_numpy(self._restarted)
+        qpos, qvel = self.qpos.numpy(), self.qvel.numpy()  # numpy: a tenth of torch's per-op cost here
+        return torch.from_numpy(~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | self._restarted)
