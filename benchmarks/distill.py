@@ -1,21 +1,28 @@
-"""Benchmark: distillation throughput (both batching modes) and loader RAM as the dataset grows.
+"""Benchmark: distillation throughput (both batching modes) against this run's arithmetic limit, and
+loader RAM as the dataset grows.
 
 Data: demonstration files written by the collector's own writer (`genbot.data.demos`), for a mix
 of quadrupeds, hexapods and humanoids (8 to 23 joints), filled with random values: throughput
 and memory do not depend on the numbers. (1) Training samples/s of `distill` with the paper-size
 and the `cpu` URMA for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512 in
-per-robot segments), one epoch each, same data, same buffer; the ratio mixed/per-robot and the
-target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26). (2) Peak RSS of a process
-that streams one epoch through the slice loader with a fixed 8-slice buffer, for the dataset and
-for 4x as many robots: with a buffer-bounded loader the two peaks match. `--profile` prints where
-one paper-size per-robot optimizer step spends its time (torch.profiler) instead.
-Run: .venv/bin/python benchmarks/distill.py [--profile]
+per-robot segments), one epoch each, same data, same buffer, the two modes alternating over
+`--rounds` rounds (medians), so a host whose speed drifts slows both alike; the ratio
+mixed/per-robot and the target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26).
+(2) The arithmetic limit of this machine in this run: the URMA's matmul FLOPs per sample
+(forward + backward, counted by `torch.utils.flop_counter`) and a sustained float32 matmul probe
+on 2 threads before and after, so a run on a slow host reads as a share of what the host can do.
+(3) Peak RSS of a process that streams one epoch through the slice loader with a fixed 8-slice
+buffer, for the dataset and for 4x as many robots: with a buffer-bounded loader the two peaks
+match. `--profile` prints where one paper-size per-robot optimizer step spends its time
+(torch.profiler) instead.
+Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--profile]
 """
 
 from __future__ import annotations
 
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -59,24 +66,58 @@ def stream_peak_rss(files: list[str]) -> None:
     print(json.dumps({"samples": samples, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 
+def _window(joints: list[int]):
+    """One per-robot optimizer step's window: 8 one-robot mini-batches of 64 over this mix's joint counts."""
+    from genbot.distill.data import Batch
+
+    return [Batch(torch.randn(j, 18), torch.randn(64, j, 3), torch.randn(64, 20), torch.randn(64, j), None, k) for k, j in enumerate(joints)]
+
+
+def _joints() -> list[int]:
+    from genbot.generate.importer import import_robot
+
+    return [import_robot(rid).description.num_joints for rid in ROBOTS] + [12, 18]
+
+
+def flops_per_sample(size: str) -> float:
+    """Matmul FLOPs of one training sample, forward and backward, for a URMA preset (per-robot window)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from genbot.distill.objective import window_loss
+    from genbot.policy.config import URMA_PRESETS
+    from genbot.policy.urma import URMA
+
+    model, window = URMA(URMA_PRESETS[size]), _window(_joints())
+    with FlopCounterMode(display=False) as counter:
+        window_loss(model, window).backward()
+    return counter.get_total_flops() / sum(len(b) for b in window)
+
+
+def matmul_gflops(seconds: float = 3.0, n: int = 1024) -> float:
+    """Sustained float32 matmul rate of this process's threads (n x n by n x n, repeated)."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    a @ b
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        a @ b
+        count += 1
+    return 2 * n**3 * count / (time.perf_counter() - start) / 1e9
+
+
 def profile_step() -> None:
-    """One paper-size per-robot optimizer step (8 one-robot mini-batches of 64, this mix's joint
-    counts), profiled over 5 steps after 3 warm-up ones."""
+    """One paper-size per-robot optimizer step, profiled over 5 steps after 3 warm-up ones."""
     from torch.profiler import ProfilerActivity, profile
 
-    from genbot.distill.data import Batch
     from genbot.distill.objective import adamw, window_loss
-    from genbot.generate.importer import import_robot
     from genbot.policy.urma import URMA
 
     model = URMA()
     optimizer = adamw(model, 3e-4, 0.0)
-    joints = [import_robot(rid).description.num_joints for rid in ROBOTS] + [12, 18]
+    joints = _joints()
 
     def step() -> None:
-        window = [Batch(torch.randn(j, 18), torch.randn(64, j, 3), torch.randn(64, 20), torch.randn(64, j), None, k) for k, j in enumerate(joints)]
         optimizer.zero_grad(set_to_none=True)
-        window_loss(model, window).backward()
+        window_loss(model, _window(joints)).backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
         optimizer.step()
 
@@ -101,22 +142,36 @@ def main() -> None:
     from genbot.host import machine_line
     from genbot.policy.config import URMA_PRESETS
 
+    rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 2
     print(machine_line())
+    probes = [matmul_gflops()]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         base = write_files(tmp / "x1", 1)
         big = write_files(tmp / "x4", 4)
+        per_robot_rate = {}
         for size in ("paper", "cpu"):
-            rates = {}
-            for mode in ("per-robot", "mixed"):
-                cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
-                start = time.perf_counter()
-                metrics = distill(base, tmp / f"run_{size}_{mode}", cfg)
-                rates[mode] = metrics["history"][0]["samples_per_second"]
-                print(f"{size:5s} URMA {mode:10s}: {rates[mode]:8.0f} samples/s (epoch incl. validation {time.perf_counter() - start:.0f} s, "
-                      f"val loss {metrics['best_val_loss']:.4f})", flush=True)
-            print(f"{size:5s} URMA mixed / per-robot throughput: {rates['mixed'] / rates['per-robot']:.2f}x"
-                  + (f"; per-robot / the 8,000 samples/s target: {rates['per-robot'] / 8000:.2f}x" if size == "paper" else ""))
+            rates: dict[str, list[float]] = {"per-robot": [], "mixed": []}
+            for r in range(rounds):
+                for mode in rates:
+                    cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
+                    start = time.perf_counter()
+                    metrics = distill(base, tmp / f"run_{size}_{mode}_{r}", cfg)
+                    rates[mode].append(metrics["history"][0]["samples_per_second"])
+                    print(f"{size:5s} URMA {mode:10s} round {r + 1}: {rates[mode][-1]:8.0f} samples/s (epoch incl. validation "
+                          f"{time.perf_counter() - start:.0f} s, val loss {metrics['best_val_loss']:.4f})", flush=True)
+            per_robot, mixed = statistics.median(rates["per-robot"]), statistics.median(rates["mixed"])
+            per_robot_rate[size] = per_robot
+            print(f"{size:5s} URMA medians: per-robot {per_robot:.0f}, mixed {mixed:.0f} samples/s; mixed / per-robot {mixed / per_robot:.2f}x"
+                  + (f"; per-robot / the 8,000 samples/s target: {per_robot / 8000:.2f}x" if size == "paper" else ""), flush=True)
+        probes.append(matmul_gflops())
+        limit = statistics.mean(probes)
+        print(f"matmul probe (float32, {torch.get_num_threads()} threads): {probes[0]:.0f} GFLOP/s before, {probes[1]:.0f} after")
+        for size, rate in per_robot_rate.items():
+            flops = flops_per_sample(size)
+            print(f"{size:5s} URMA: {flops / 1e6:.1f} MFLOP per sample (matmuls, forward + backward); arithmetic limit "
+                  f"{limit * 1e9 / flops:.0f} samples/s; per-robot at {rate * flops / (limit * 1e9):.0%} of it"
+                  + (f"; 8,000 samples/s would need {8000 * flops / (limit * 1e9):.0%}" if size == "paper" else ""))
         for label, files in (("1x", base), ("4x", big)):
             out = subprocess.run([sys.executable, __file__, "--stream", *map(str, files)], capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])
