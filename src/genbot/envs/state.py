@@ -35,7 +35,9 @@ def read_state(env: EnvView, ids: torch.Tensor | None = None) -> dict[str, torch
     feet, and joint columns as slices where the joints' addresses are consecutive."""
     sim, scene = env.sim, env.scene
     rows = None if ids is None else ids.to(sim.device)
-    get = lambda t: (t if rows is None else t[rows]).to(env.device, torch.float32)  # noqa: E731
+    # a copy, never a view of the simulator's live buffers (Warp's are float32 already): the
+    # state is what this step read, and the last step's joint velocities are kept for the next
+    get = lambda t: (t if rows is None else t[rows]).to(env.device, torch.float32, copy=True)  # noqa: E731
     qpos, qvel = get(sim.qpos), get(sim.qvel)
     quat = qpos[:, 3:7]
     sensors = get(sim.sensordata)
