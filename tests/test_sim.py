@@ -50,3 +50,17 @@ def test_environment_runs_on_warp():
     for _ in range(5):
         obs, reward, done, extras = env.step(torch.zeros(4, env.num_actions))
     assert torch.isfinite(obs["critic"]).all() and torch.isfinite(reward).all()
+
+
+@pytest.mark.parametrize("backend", ["cpu", "warp"])
+def test_the_env_state_is_a_snapshot_of_its_step(backend):
+    """Warp's buffers are float32 on the env's device, so a careless read would alias them: the next
+    physics step would then rewrite the last step's joint velocities (and so T9's accelerations)."""
+    env = LocomotionEnv(import_robot("quadruped/8"), EnvConfig(num_envs=4, backend=backend, fixed_curriculum=0.0))
+    env.step(torch.zeros(4, env.num_actions))
+    state = env.state
+    kept = {k: v.clone() for k, v in state.items()}
+    env.sim.ctrl[:] = 1.0
+    env.sim.step(8)
+    assert all(torch.equal(state[k], kept[k]) for k in state)
+    assert not torch.equal(env.sim.qvel[:, 6:].float(), kept["qd"])  # the simulation did move on
