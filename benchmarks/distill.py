@@ -20,6 +20,7 @@ Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--profile]
 
 from __future__ import annotations
 
+import argparse
 import json
 import resource
 import statistics
@@ -130,11 +131,18 @@ def profile_step() -> None:
 
 
 def main() -> None:
-    if len(sys.argv) > 2 and sys.argv[1] == "--stream":
-        stream_peak_rss(sys.argv[2:])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of both modes per model size (default: 2)")
+    parser.add_argument("--profile", action="store_true", help="profile one paper-size per-robot step instead")
+    parser.add_argument("--stream", nargs="+", metavar="FILE", help=argparse.SUPPRESS)  # the RSS probe's own subprocess
+    args = parser.parse_args()
+    if args.stream:
+        stream_peak_rss(args.stream)
         return
+    if args.rounds < 1:
+        parser.error(f"--rounds {args.rounds}: expected a positive integer")
     torch.set_num_threads(2)
-    if "--profile" in sys.argv:
+    if args.profile:
         profile_step()
         return
     from genbot.distill.train import distill
@@ -142,7 +150,7 @@ def main() -> None:
     from genbot.host import machine_line
     from genbot.policy.config import URMA_PRESETS
 
-    rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 2
+    rounds = args.rounds
     print(machine_line())
     probes = [matmul_gflops()]
     with tempfile.TemporaryDirectory() as tmp:

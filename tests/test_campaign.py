@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from genbot.study.campaign import CurveStudent, design, draw_subsets
+from genbot.study.campaign import CurveStudent, design, draw_subsets, training_order
 from genbot.study.campaign_report import bootstrap, by_trait, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
@@ -39,6 +39,9 @@ def test_subsets_are_disjoint_blocks_that_stay_fixed_as_the_zoo_grows():
                                                               "n06-s0", "n06-s1", "n06-s2", "n12-s0"]
     c8 = [s for s in students if s.curve == "C8"]
     assert [(s.count, s.data_fraction) for s in c8] == [(3, 1 / 3), (6, 1 / 6)] and c8[0].robots == tuple(pool[:3])
+    # trained seed 0 of every count first (a stop leaves a whole curve), then C8, then the other seeds
+    assert [s.name for s in training_order(students)] == ["n01-s0", "n03-s0", "n06-s0", "n12-s0", "data-n03", "data-n06",
+                                                           "n01-s1", "n03-s1", "n06-s1", "n01-s2", "n03-s2", "n06-s2"]
     a, b = CurveStudent("C2", 1, 0, ("a",)), CurveStudent("C2", 1, 0, ("b",))
     assert a.key(plan) != b.key(plan) and a.key(plan) != a.key(replace(plan, distill_epochs=9))  # robots and schedule
 
@@ -94,6 +97,9 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     report = (tmp_path / "report/report.md").read_text()
     assert "Verdict: inconclusive" in report
     assert "## Reading the result" in report and "Expert quality: 2 of 2 experts passed" in report and "## Test robots by trait" in report
+    # what it cost: every expert's training and every student's distillation, as their entries record it
+    assert "the 2 experts trained for" in report and "4 of the 4 students distilled for" in report
+    assert all(s["distill_hours"] > 0 for s in summary["students"]) and all(e["train_hours"] > 0 for e in summary["experts"])
     assert {g["trait"] for g in summary["by_trait"]} == {"knees", "knee limit"}
     clips = summary["clips"]
     assert [c["label"] for c in clips][:2] == ["best", "worst"] and all((tmp_path / "report" / c["file"]).is_file() for c in clips)

@@ -153,6 +153,9 @@ def test_distillation_resumes(demos, tmp_path):
         distill(demos, tmp_path, cfg)
     metrics = distill(demos, tmp_path, DistillConfig(**{**cfg.__dict__, "epochs": 3}), resume=True)
     assert [h["epoch"] for h in metrics["history"]] == [0, 1, 2]  # the epochs before the resume are kept
+    # the cost counts every epoch, the resumed run's earlier ones included
+    assert metrics["samples"] == sum(h["samples"] for h in metrics["history"]) > 0
+    assert metrics["train_seconds"] == pytest.approx(sum(h["train_seconds"] for h in metrics["history"]))
 
 
 def test_loader_ram_is_bounded_by_the_buffer(demos):

@@ -129,8 +129,8 @@ def distill(
         train_seconds = time.perf_counter() - t0
         per_robot = evaluate_loss(model, val, device)
         val_loss = sum(per_robot.values()) / max(1, len(per_robot))
-        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss,
-               "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0]}
+        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world,
+               "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0]}
         history.append(row)
         if rank == 0:
             for k in ("train_loss", "val_loss", "samples_per_second", "lr"):
@@ -146,7 +146,10 @@ def distill(
                 f.write(json.dumps(row) + "\n")
     train.close()
     val.close()
-    metrics = {"epochs": cfg.epochs, "best_val_loss": best if best < float("inf") else None, "history": history, "robots": [r.robot for r in robots], "mode": cfg.mode}
+    # what the student cost, for a study's bill (a resumed run's earlier epochs included where their rows have it)
+    cost = {k: sum(row.get(k, 0) for row in history) for k in ("samples", "train_seconds")}
+    metrics = {"epochs": cfg.epochs, "best_val_loss": best if best < float("inf") else None, "history": history,
+               "robots": [r.robot for r in robots], "mode": cfg.mode, **cost}
     if rank == 0:
         writer.close()
         atomic_write_json(out / "metrics.json", metrics)

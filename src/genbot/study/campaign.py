@@ -100,6 +100,12 @@ def design(plan: CountPlan, passed: list[str]) -> list[CurveStudent]:
     return out
 
 
+def training_order(students: list[CurveStudent]) -> list[CurveStudent]:
+    """The order the students are trained in: seed 0 of every count first, so a stop leaves a whole
+    curve; then the C8 control; then the further seeds, count by count."""
+    return sorted(students, key=lambda s: (s.seed if s.curve == "C2" else 0.5, s.count))
+
+
 def expert_entries(plan: CountPlan, root: Path) -> tuple[dict[str, store.Entry], list[str]]:
     """The zoo's experts for the plan's longest trained prefix, and the plan robots the zoo holds
     beyond that prefix (reported, not used)."""
@@ -380,7 +386,7 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     entries: dict[str, store.Entry] = {}
-    for student in students:
+    for student in training_order(students):
         entry = _student_entry(plan, student, students_at)
         if entry is None and not from_zoo:
             entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest,

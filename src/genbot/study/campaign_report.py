@@ -79,11 +79,29 @@ def verdict(fit: dict[str, Any], counts: list[int], passed: int) -> str:
     return f"inconclusive: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] includes zero"
 
 
+def _hours(seconds: float | None) -> float | None:
+    return None if seconds is None else seconds / 3600
+
+
+def _compute_line(summary: dict[str, Any]) -> str:
+    """What the zoo's results cost to train, as their entries record it: each run's own wall clock on
+    the machine its manifest names (two runs side by side on one machine count twice); students
+    distilled before the distillation recorded its time are left out."""
+    experts = [e["train_hours"] for e in summary["experts"] if e["train_hours"] is not None]
+    students = [r["distill_hours"] for r in summary["students"] if r["distill_hours"] is not None]
+    line = f"- Compute, as the manifests record it: the {len(experts)} experts trained for {sum(experts):.1f} run-hours in all"
+    line += f" ({min(experts):.1f}-{max(experts):.1f} h each)" if experts else ""
+    if students:
+        line += f"; {len(students)} of the {len(summary['students'])} students distilled for {sum(students) * 60:.0f} min in all"
+    return line + "."
+
+
 def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
     tests = plan.robot_ids(plan.test)
     expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
-                    "iterations": e.data["iterations"], "passed": r in passed} for r, e in experts.items()]
+                    "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")), "passed": r in passed}
+                   for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
     for s in students:
@@ -95,7 +113,8 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         ceiling = float(np.mean([expert_return[r] for r in s.robots]))
         rows.append({"curve": s.curve, "count": s.count, "seed": s.seed, "student": entry.id, "data_fraction": s.data_fraction,
                      "robots": list(s.robots), "test_mean": float(test.mean()), "test_std": float(test.std()),
-                     "own_mean": float(own.mean()), "own_experts_mean": ceiling, "own_ratio": float(own.mean() / ceiling)})
+                     "own_mean": float(own.mean()), "own_experts_mean": ceiling, "own_ratio": float(own.mean() / ceiling),
+                     "distill_hours": _hours(entry.data.get("distill", {}).get("train_seconds"))})
         if s.curve == "C2":
             matrices.setdefault(s.count, []).append(test)
         else:
@@ -253,6 +272,7 @@ def markdown(summary: dict[str, Any]) -> str:
              f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "
              f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); their mean on their own robots (the ceiling) "
              f"{_f(summary['expert_ceiling'])}.",
+             _compute_line(summary),
              f"- Zero action (nominal pose) on the {len(plan['test'])} test robots: {_f(summary['zero_action'])}.",
              f"- Students on their own training robots keep {_f(summary['own_robot_ratio'])}x of their experts (mean over C2 students).",
              f"- The largest student on the test robots: {_f(summary['largest_over_ceiling'])}x the experts' ceiling.",
@@ -282,9 +302,10 @@ def markdown(summary: dict[str, Any]) -> str:
               "|---|---|---|---|---|---|---|---|"]
     lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
               f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
-    lines += ["", "## Experts (the gate)", "", "| robot | knees | knee limit | geometry | iterations | return | s.e. | fell | in the curve |",
-              "|---|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {e['mean_return']:.2f} | "
+    lines += ["", "## Experts (the gate)", "",
+              "| robot | knees | knee limit | geometry | iterations | training h | return | s.e. | fell | in the curve |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_f(e['train_hours'], 1)} | {e['mean_return']:.2f} | "
               f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |"
               for e in summary["experts"]]
     if summary["beyond_prefix"]:

@@ -144,7 +144,9 @@ class CountPlan:
     robot_class: str = "quadruped"
     train: tuple[int, ...] = CPU_QUADRUPED_TRAIN
     test: tuple[int, ...] = CPU_QUADRUPED_TEST
-    counts: tuple[int, ...] = (1, 3, 6, 12, 24)
+    counts: tuple[int, ...] = (1, 2, 3, 4, 6, 12, 24)
+    """Dense at small counts, where the paper puts the steepest gain and a 2-core zoo gets first: five
+    points from six passed experts."""
     seeds: int = 3
     """Students per count below the full pool, each on a different subset of the passed experts."""
     data_counts: tuple[int, ...] = (1, 3, 6, 12)
