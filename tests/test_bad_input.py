@@ -37,6 +37,7 @@ CASES = [
     (("experts", "--robots", "quadruped:train", "--gpus-per-task", "-0.5"), "--gpus-per-task"),
     (("study", "tiny", "--workers", "0"), "--workers"),
     (("study", "cpu-quadruped", "--max-experts", "-1"), "--max-experts"),
+    (("study", "cpu-quadruped", "--max-students", "x"), "--max-students"),
     # resources (issue 27): a device, an executor or a GPU request this machine cannot serve, before any work
     (("evaluate", "afile", "quadruped/8", "--backend", "warp", "--device", "cuda:0"), "no CUDA device"),
     (("evaluate", "afile", "quadruped/8", "--executor", "ray", "--device", "cuda:1"), "use cuda"),
@@ -65,6 +66,7 @@ CASES = [
     (("train-expert", "quadruped/8", "--backend", "gpu"), "invalid choice"),
     (("distill", "--data", "adir", "--mode", "random"), "invalid choice"),
     (("study", "tiny", "--from-zoo"), "for count plans"),
+    (("study", "tiny", "--max-students", "1"), "for count plans"),
     # robot files and ids
     (("describe", "binary.urdf"), "well-formed"),
     (("describe", "nan_limits.urdf"), "finite"),

@@ -81,6 +81,11 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert "1 experts in the zoo" in r.stdout
     go2 = ROBOTS / "unitree_go2.urdf"
     transfer = ("--transfer", str(go2)) if go2.is_file() else ()  # a third-party robot file, in ../shared when present
+    # a capped stop: seed 0 of the first count only, and a report of what the zoo holds
+    r = genbot("study", "plan.json", *common, "--max-students", "1", "--out", "partial", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert [s["student"] for s in json.loads((tmp_path / "partial/results.json").read_text())["students"]] == ["student/mini/n01-s0"]
+    assert "not in the zoo, left out of the report: n01-s1, n02-s0, data-n02" in r.stdout
     r = genbot("study", "plan.json", *common, "--out", "report", *transfer, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "report/results.json").read_text())

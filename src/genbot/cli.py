@@ -455,8 +455,9 @@ def cmd_study(args: argparse.Namespace) -> None:
         return _estimate(plan, args)
     if isinstance(plan, CountPlan):
         return _count_study(plan, args, console)
-    if args.from_zoo or args.max_experts is not None or args.experts_only or args.transfer:
-        raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts, --experts-only and --transfer are for count plans (cpu-quadruped)")
+    if args.from_zoo or args.max_experts is not None or args.max_students is not None or args.experts_only or args.transfer:
+        raise GenbotError(f"plan {plan.name}: --from-zoo, --max-experts, --max-students, --experts-only and --transfer are for count "
+                          "plans (cpu-quadruped)")
     out = args.out or Path("runs/study")
     summary = run_study(plan, out, plan.resources.override(**_cli_resources(args)), log=console.print)
     for point in summary["points"]:
@@ -489,7 +490,8 @@ def _count_study(plan, args: argparse.Namespace, console) -> None:
         if not Path(file).is_file():
             raise GenbotError(f"--transfer {file}: no such robot file (expected a URDF or MJCF)")
     summary = run_campaign(plan, out, check_root(args.zoo), work, from_zoo=args.from_zoo, max_experts=args.max_experts,
-                           experts_only=args.experts_only, resources=plan.resources.override(**_cli_resources(args)), log=console.print,
+                           max_students=args.max_students, experts_only=args.experts_only,
+                           resources=plan.resources.override(**_cli_resources(args)), log=console.print,
                            transfer_robots=tuple(Path(f) for f in args.transfer or ()))
     if args.experts_only:
         return
@@ -870,6 +872,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
     q.add_argument("--max-experts", type=COUNT, help="train at most N missing experts this time (0: none; default: all)")
+    q.add_argument("--max-students", type=COUNT,
+                   help="train at most N missing students this time, seed 0 of every count first (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
     q.add_argument("--transfer", action="append", metavar="ROBOT_FILE",
                    help="a URDF/MJCF the largest student is evaluated on zero-shot and filmed for the report (repeatable)")

@@ -349,24 +349,27 @@ class _Commanded:
 def run_campaign(plan: CountPlan, out: Path, root: Path | None = None, work: Path | None = None, from_zoo: bool = False,
                  max_experts: int | None = None, experts_only: bool = False, resources: Resources | None = None,
                  log: Callable[[str], None] = print, student_root: Path | None = None,
-                 max_pool: int | None = None, transfer_robots: tuple[Path, ...] = (), num_cpus: int | None = None) -> dict[str, Any]:
+                 max_pool: int | None = None, transfer_robots: tuple[Path, ...] = (), num_cpus: int | None = None,
+                 max_students: int | None = None) -> dict[str, Any]:
     """`student_root` keeps students and the baseline apart from the experts' zoo (the main job
     reads the repository's zoo and writes into its own folder); `max_pool` caps the passed experts
-    the curve uses, and the counts with them; `transfer_robots` (URDF/MJCF files) get a zero-shot
-    evaluation and a clip of the largest student in the report. `resources` (default: the plan's)
-    say where each stage runs, checked before any work; one Ray session serves every stage that
-    uses Ray, `num_cpus` capping a Ray started here."""
+    the curve uses, and the counts with them; `max_students` caps the students trained this time
+    (in `training_order`; the report shows every student the zoo holds); `transfer_robots`
+    (URDF/MJCF files) get a zero-shot evaluation and a clip of the largest student in the report.
+    `resources` (default: the plan's) say where each stage runs, checked before any work; one Ray
+    session serves every stage that uses Ray, `num_cpus` capping a Ray started here."""
     resources = resources or plan.resources
+    run = lambda: _campaign(plan, out, root, work, resources, log, from_zoo=from_zoo, max_experts=max_experts,  # noqa: E731
+                            max_students=max_students, experts_only=experts_only, student_root=student_root, max_pool=max_pool,
+                            transfer_robots=transfer_robots)
     if from_zoo:
-        return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
-                         transfer_robots)
+        return run()
     with study_session(resources, PRESETS[plan.expert_preset].backend, f"plan {plan.name}: resources", num_cpus):
-        return _campaign(plan, out, root, work, from_zoo, max_experts, experts_only, resources, log, student_root, max_pool,
-                         transfer_robots)
+        return run()
 
 
-def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, from_zoo: bool, max_experts: int | None,
-              experts_only: bool, resources: Resources, log: Callable[[str], None], student_root: Path | None,
+def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, resources: Resources, log: Callable[[str], None], *,
+              from_zoo: bool, max_experts: int | None, max_students: int | None, experts_only: bool, student_root: Path | None,
               max_pool: int | None, transfer_robots: tuple[Path, ...]) -> dict[str, Any]:
     root = Path(root or store.default_root())
     work = StudyLayout(Path(work or Path("runs") / plan.name))
@@ -386,9 +389,11 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     entries: dict[str, store.Entry] = {}
+    trained = 0
     for student in training_order(students):
         entry = _student_entry(plan, student, students_at)
-        if entry is None and not from_zoo:
+        if entry is None and not from_zoo and (max_students is None or trained < max_students):
+            trained += 1
             entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest,
                                   resources)
             for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced
