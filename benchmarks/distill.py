@@ -150,7 +150,6 @@ def main() -> None:
     from genbot.host import machine_line
     from genbot.policy.config import URMA_PRESETS
 
-    rounds = args.rounds
     print(machine_line())
     probes = [matmul_gflops()]
     with tempfile.TemporaryDirectory() as tmp:
@@ -160,7 +159,7 @@ def main() -> None:
         per_robot_rate = {}
         for size in ("paper", "cpu"):
             rates: dict[str, list[float]] = {"per-robot": [], "mixed": []}
-            for r in range(rounds):
+            for r in range(args.rounds):
                 for mode in rates:
                     cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
                     start = time.perf_counter()
