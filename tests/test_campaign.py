@@ -46,6 +46,28 @@ def test_subsets_are_disjoint_blocks_that_stay_fixed_as_the_zoo_grows():
     assert a.key(plan) != b.key(plan) and a.key(plan) != a.key(replace(plan, distill_epochs=9))  # robots and schedule
 
 
+def test_trained_subsets_stand_when_a_second_chance_passes_and_the_pool_grows():
+    """Five passed experts gave seeded draws for 4 robots; then a below-gate expert early in the plan
+    order passes its second chance and a sixth joins. The students already trained keep their
+    subsets (their robots still pass); the new seeds avoid them; without them the design moves."""
+    pool = [f"quadruped/{i:04d}" for i in COUNT_PLANS["cpu-quadruped"].train]
+    five = [pool[0], *pool[2:6]]  # pool[1] below the gate
+    before = draw_subsets(five, 4, 3, 0)
+    six = [*pool[:6]]  # pool[1] passed its second chance
+    kept = [before[0], before[1], None]
+    after = draw_subsets(six, 4, 3, 0, kept)
+    assert after[:2] == before[:2] and after[2] not in before[:2] and len(set(after[2])) == 4
+    assert draw_subsets(six, 4, 3, 0)[:2] != before[:2]  # what the kept subsets prevent
+    assert draw_subsets(six, 2, 3, 0, [None, ("quadruped/0274", "quadruped/0025")])[0] == tuple(six[:2])
+    blocks = draw_subsets(six, 2, 3, 0, [None, tuple(six[:2])])  # a block another seed holds is drawn anew
+    assert blocks[1] == tuple(six[:2]) and len(set(blocks)) == 3
+    gone = draw_subsets(five, 2, 3, 0, [("quadruped/0011", "quadruped/0999")])  # a robot that no longer passes
+    assert gone[0] == tuple(five[:2])
+    plan = CountPlan(name="x", counts=(4,), data_counts=(3,), seeds=3)
+    students = design(plan, six, {"n04-s0": before[0], "n04-s1": before[1], "data-n03": tuple(five[:3])})
+    assert [s.robots for s in students if s.curve == "C2"][:2] == before[:2] and students[-1].robots == tuple(five[:3])
+
+
 def test_the_fit_sees_a_rising_curve_and_a_flat_one():
     rng = np.random.default_rng(0)
     robots = rng.uniform(0.5, 1.5, 24)  # per-robot difficulty, shared by every count
@@ -94,6 +116,11 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
     students = {s["student"] for s in summary["students"]}
     assert students == {"student/mini/n01-s0", "student/mini/n01-s1", "student/mini/n02-s0", "student/mini/data-n02"}
+    from genbot.study.campaign import kept_subsets  # what a later design keeps: every stored student's robots
+
+    kept = kept_subsets(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo")
+    assert kept == {"n01-s0": ("quadruped/0011",), "n01-s1": ("quadruped/0179",), "n02-s0": ("quadruped/0011", "quadruped/0179"),
+                    "data-n02": ("quadruped/0011", "quadruped/0179")}
     largest = json.loads((tmp_path / "zoo/student/mini/n02-s0/entry.json").read_text())
     assert "urma.onnx" in largest["files"] and largest["robots"] == ["quadruped/0011", "quadruped/0179"]
     assert "urma.onnx" not in json.loads((tmp_path / "zoo/student/mini/n01-s0/entry.json").read_text())["files"]
@@ -142,6 +169,29 @@ def test_an_expert_below_the_gate_trains_on_and_replaces_its_entry(tmp_path):
     assert [r["status"] for r in read_jsonl(tmp_path / "work" / "tasks.jsonl")] == ["trained", "trained"]
     run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
     assert len(read_jsonl(tmp_path / "work" / "tasks.jsonl")) == 2  # no third chance
+
+
+def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
+    """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
+    quadruped/179 is missing: one pool takes 179 to 2 and 11 on to 4, side by side; then 179, below
+    the gate too, gets its own second chance."""
+    from genbot.experts.fanout import run_experts
+    from genbot.resources import StageResources
+    from genbot.study.campaign import run_campaign
+    from genbot.zoo import store
+
+    plan = CountPlan(**{**MINI, "gate": 1e9, "expert_extend_to": 4})
+    elsewhere, zoo = tmp_path / "elsewhere", tmp_path / "zoo"
+    run_experts(["quadruped/11"], elsewhere, plan.expert_preset, StageResources(), iterations=2, num_envs=plan.expert_envs,
+                overrides={"seed": plan.expert_seed})
+    store.add_expert(elsewhere / "quadruped" / "0011", zoo, envs=8, training_state=True)
+    lines: list[str] = []
+    run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lines.append)
+    assert [line for line in lines if line.startswith("stage 1/4")] == [
+        "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0011 to 4, quadruped/0179 to 2)",
+        "stage 1/4: training 1 expert(s) (cpu, iterations: quadruped/0179 to 4)",
+    ]
+    assert [store.get(store.expert_id(r), zoo).data["iterations"] for r in ("quadruped/11", "quadruped/179")] == [4, 4]
 
 
 def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_machine(tmp_path):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from genbot.errors import GenbotError
 from genbot.experts.config import PRESETS, expert_config
@@ -51,17 +51,20 @@ def run_job(job: ExpertJob) -> dict[str, Any]:
 
 def run_experts(
     robot_ids: list[str], root: Path, preset: str, resources: StageResources = StageResources(),
-    iterations: int | None = None, num_envs: int | None = None, on_done: Callable[[dict], None] = lambda row: None,
-    num_cpus: int | None = None, overrides: dict[str, Any] | None = None,
+    iterations: int | Mapping[str, int] | None = None, num_envs: int | None = None,
+    on_done: Callable[[dict], None] = lambda row: None, num_cpus: int | None = None, overrides: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per robot, in `robot_ids` order. The backend defaults to the preset's (and the device
-    to cuda:0 for warp), checked before any task starts; `num_cpus` caps a Ray started here."""
+    """One row per robot, in `robot_ids` order. `iterations` is one budget for all, or one per robot
+    (robots on different budgets still share the pool, side by side). The backend defaults to the
+    preset's (and the device to cuda:0 for warp), checked before any task starts; `num_cpus` caps a
+    Ray started here."""
     if preset not in PRESETS:
         raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
     res = resources.resolved(PRESETS[preset].backend)
     res.check("experts")
+    budget = iterations.get if isinstance(iterations, Mapping) else lambda rid: iterations
     jobs = [
-        ExpertJob(rid, str(RobotId.parse(rid).folder(root)), preset, iterations, num_envs, res.backend, res.device,
+        ExpertJob(rid, str(RobotId.parse(rid).folder(root)), preset, budget(rid), num_envs, res.backend, res.device,
                   dict(overrides or {}))
         for rid in robot_ids
     ]

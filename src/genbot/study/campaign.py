@@ -8,7 +8,9 @@ Stages, each resumable and each skipped where the zoo already has its result:
 2. the gate: the curve uses the longest prefix of the plan's training order present in the zoo
    (so a later expert never reshuffles earlier subsets), and of it the experts at or above the gate;
 3. students: per count, `seeds` subsets of the passed experts (disjoint blocks in plan order while
-   they fit, else a seeded draw), plus the C8 students that share one robot's data volume;
+   they fit, else a seeded draw; a subset the zoo already holds a student for stands while its
+   robots pass, so neither a second chance that passes nor a grown pool undoes trained students),
+   plus the C8 students that share one robot's data volume;
    demonstrations are regenerated from the zoo experts (cheap, never stored), each student is
    distilled offline, evaluated on the test robots and on its own robots, and stored in the zoo
    with those evaluations (`student/<plan>/<name>`);
@@ -23,7 +25,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -69,34 +71,52 @@ class CurveStudent:
         return f"{self.name}-{digest}"
 
 
-def draw_subsets(passed: list[str], count: int, seeds: int, seed: int) -> list[tuple[str, ...]]:
-    """`seeds` different subsets of `count` robots (one when `count` is the whole pool): disjoint
-    blocks of the plan order while they fit, so they stay fixed as the zoo grows; else a seeded
-    draw (kept different from the earlier subsets where the pool allows)."""
+def draw_subsets(passed: list[str], count: int, seeds: int, seed: int,
+                 kept: Sequence[tuple[str, ...] | None] = ()) -> list[tuple[str, ...]]:
+    """`seeds` different subsets of `count` robots (one when `count` is the whole pool). `kept[s]`,
+    where given, is seed s's subset from an earlier design (a student trained on it): it stands
+    while all its robots pass. The others are disjoint blocks of the plan order while they fit and
+    differ from the kept ones, so they stay fixed as the zoo grows; else a seeded draw, kept
+    different from the other subsets where the pool allows."""
     if count > len(passed):
         return []
     if count == len(passed):
         return [tuple(passed)]
+    pool = set(passed)
+    standing = [k if k is not None and len(k) == count and set(k) <= pool else None for k in [*kept, *[None] * seeds][:seeds]]
     subsets: list[tuple[str, ...]] = []
     rng = np.random.default_rng([seed, count])
     for s in range(seeds):
-        if (s + 1) * count <= len(passed):
-            subsets.append(tuple(passed[s * count : (s + 1) * count]))
+        taken = set(subsets) | {k for k in standing if k is not None}
+        block = tuple(passed[s * count : (s + 1) * count])
+        if standing[s] is not None and standing[s] not in subsets:
+            subsets.append(standing[s])
+            continue
+        if (s + 1) * count <= len(passed) and block not in taken:
+            subsets.append(block)
             continue
         for _ in range(100):
             pick = tuple(passed[i] for i in sorted(rng.choice(len(passed), count, replace=False)))
-            if pick not in subsets:
+            if pick not in taken:
                 break
         subsets.append(pick)
     return subsets
 
 
-def design(plan: CountPlan, passed: list[str]) -> list[CurveStudent]:
-    """Every student the passed experts allow: C2 per count and seed, C8 at fixed data volume."""
-    out = [CurveStudent("C2", n, s, robots) for n in plan.counts for s, robots in enumerate(draw_subsets(passed, n, plan.seeds, plan.seed))]
+def design(plan: CountPlan, passed: list[str], kept: Mapping[str, tuple[str, ...]] | None = None) -> list[CurveStudent]:
+    """Every student the passed experts allow: C2 per count and seed, C8 at fixed data volume.
+    `kept`: the robots of the students the zoo already holds, by name (they stand while their
+    robots pass: `draw_subsets`)."""
+    kept = kept or {}
+    out = []
+    for n in plan.counts:
+        earlier = [kept.get(f"n{n:02d}-s{s}") for s in range(plan.seeds)]
+        out += [CurveStudent("C2", n, s, robots) for s, robots in enumerate(draw_subsets(passed, n, plan.seeds, plan.seed, earlier))]
     for n in plan.data_counts:
         if 1 < n <= len(passed):
-            out.append(CurveStudent("C8", n, 0, tuple(passed[:n]), 1.0 / n))
+            held = kept.get(f"data-n{n:02d}")
+            robots = held if held is not None and len(held) == n and set(held) <= set(passed) else tuple(passed[:n])
+            out.append(CurveStudent("C8", n, 0, robots, 1.0 / n))
     return out
 
 
@@ -153,9 +173,10 @@ def _furthest_state(root: Path, rid: str) -> str | None:
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) training robots, in plan order, that the zoo lacks
-    or holds below the gate with a second chance to come: train the missing ones, then take every
-    one of them below the gate on to `expert_extend_to` iterations. Each is added to the zoo as it
-    finishes, an extended one in place of its first entry (a stop after any expert leaves a usable zoo)."""
+    or holds below the gate with a second chance to come: train the missing ones and take the
+    below-gate ones on to `expert_extend_to` iterations, side by side in one pool, then give the newly
+    trained ones below the gate their second chance. Each is added to the zoo as it finishes, an
+    extended one in place of its first entry (a stop after any expert leaves a usable zoo)."""
     robots = plan.robot_ids(plan.train)
     pending = [r for r in robots if not _in_zoo(root, r) or _extendable(plan, root, r)]
     todo = pending if max_experts is None else pending[:max_experts]
@@ -175,10 +196,11 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         store.remove(store.unfinished_id(row["robot"]), root)  # its stopped run, if one was kept, is done
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
-    def train(ids: list[str], iterations: int, what: str) -> None:
-        if ids:
-            log(f"stage 1/4: {what} {len(ids)} expert(s) ({plan.expert_preset}, {iterations} iterations)")
-            run_experts(ids, work.experts, plan.expert_preset, resources.experts, iterations=iterations,
+    def train(budgets: dict[str, int]) -> None:
+        if budgets:
+            plain = ", ".join(f"{rid} to {n}" for rid, n in budgets.items())
+            log(f"stage 1/4: training {len(budgets)} expert(s) ({plan.expert_preset}, iterations: {plain})")
+            run_experts(list(budgets), work.experts, plan.expert_preset, resources.experts, iterations=budgets,
                         num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
 
     from genbot.experts.train import LATEST  # torch: not at import (the CLI's parser reads this module)
@@ -187,9 +209,10 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         source = _furthest_state(root, r)
         if source and not (work.expert(r) / LATEST).is_file() and store.restore_run(source, work.expert(r), root):
             log(f"  {source}: training state restored from the zoo")
-    train([r for r in todo if not _in_zoo(root, r)], plan.expert_iterations, "training")
+    missing = [r for r in todo if not _in_zoo(root, r)]
+    train({r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo})
     if plan.expert_extend_to is not None:
-        train([r for r in todo if _extendable(plan, root, r)], plan.expert_extend_to, "below the gate, training on")
+        train({r: plan.expert_extend_to for r in missing if _extendable(plan, root, r)})
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")
@@ -233,17 +256,32 @@ def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool, res
     return data
 
 
-def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.Entry | None:
-    """The zoo's entry for this student if it was trained on the same robots and data, on the plan's
-    schedule (epochs, batch mode), and evaluated on every test robot under this plan's protocol."""
-    folder = root / "student" / plan.name / student.name
+def _stored_student(plan: CountPlan, name: str, root: Path) -> store.Entry | None:
+    """The zoo's entry for the student `name` if it was trained on the plan's schedule (epochs,
+    batch mode) and evaluated on every test robot under this plan's protocol."""
+    folder = root / "student" / plan.name / name
     if not (folder / store.ENTRY).is_file():
         return None
-    entry = store.get(f"student/{plan.name}/{student.name}", root)
+    entry = store.get(f"student/{plan.name}/{name}", root)
     evaluation, schedule = entry.data.get("evaluation", {}), entry.data.get("distill", {})
-    same = (tuple(entry.data.get("robots", ())) == student.robots and entry.data.get("data_fraction") == student.data_fraction
-            and (schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
+    same = ((schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
             and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})))
+    return entry if same else None
+
+
+def kept_subsets(plan: CountPlan, root: Path) -> dict[str, tuple[str, ...]]:
+    """The robots of every student the zoo holds for this plan on its schedule, by name."""
+    folder = root / "student" / plan.name
+    names = sorted(p.parent.name for p in folder.glob(f"*/{store.ENTRY}")) if folder.is_dir() else []
+    return {name: tuple(entry.data.get("robots", ())) for name in names if (entry := _stored_student(plan, name, root)) is not None}
+
+
+def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.Entry | None:
+    """The zoo's entry for this student if it was trained on the same robots and data, on the plan's
+    schedule, and evaluated under this plan's protocol (`_stored_student`)."""
+    entry = _stored_student(plan, student.name, root)
+    same = entry is not None and (tuple(entry.data.get("robots", ())) == student.robots
+                                  and entry.data.get("data_fraction") == student.data_fraction)
     return entry if same else None
 
 
@@ -385,7 +423,7 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     if max_pool is not None:
         passed = passed[:max_pool]
         plan = replace(plan, counts=(len(passed),)) if passed else plan
-    students = design(plan, passed)
+    students = design(plan, passed, kept_subsets(plan, students_at))
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     entries: dict[str, store.Entry] = {}
