@@ -156,26 +156,12 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert not (tmp_path / "zoo/student/pipeline").exists()  # the repository's zoo is read, never written
 
 
-def test_an_expert_below_the_gate_trains_on_and_replaces_its_entry(tmp_path):
-    from genbot.io import read_json, read_jsonl
-    from genbot.study.campaign import run_campaign
-
-    plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
-                        "expert_extend_to": 4})
-    run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
-    entry = read_json(tmp_path / "zoo" / "expert" / "quadruped" / "0011" / "entry.json")
-    assert entry["iterations"] == 4  # 2, below the gate, then on to 4
-    assert read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")["resumed_at"] == 2
-    assert [r["status"] for r in read_jsonl(tmp_path / "work" / "tasks.jsonl")] == ["trained", "trained"]
-    run_campaign(plan, tmp_path / "out", tmp_path / "zoo", tmp_path / "work", experts_only=True, log=lambda m: None)
-    assert len(read_jsonl(tmp_path / "work" / "tasks.jsonl")) == 2  # no third chance
-
-
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
     quadruped/179 is missing: one pool takes 179 to 2 and 11 on to 4, side by side; then 179, below
-    the gate too, gets its own second chance."""
+    the gate too, gets its own second chance, in place of its first entry, and no third."""
     from genbot.experts.fanout import run_experts
+    from genbot.io import read_json, read_jsonl
     from genbot.resources import StageResources
     from genbot.study.campaign import run_campaign
     from genbot.zoo import store
@@ -192,6 +178,10 @@ def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
         "stage 1/4: training 1 expert(s) (cpu, iterations: quadruped/0179 to 4)",
     ]
     assert [store.get(store.expert_id(r), zoo).data["iterations"] for r in ("quadruped/11", "quadruped/179")] == [4, 4]
+    assert read_json(tmp_path / "work" / "experts" / "quadruped" / "0179" / "metrics.json")["resumed_at"] == 2  # 2, then on to 4
+    assert [r["status"] for r in read_jsonl(tmp_path / "work" / "tasks.jsonl")] == ["trained"] * 3
+    run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lines.append)
+    assert len(read_jsonl(tmp_path / "work" / "tasks.jsonl")) == 3  # no third chance
 
 
 def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_machine(tmp_path):
