@@ -116,9 +116,9 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
     students = {s["student"] for s in summary["students"]}
     assert students == {"student/mini/n01-s0", "student/mini/n01-s1", "student/mini/n02-s0", "student/mini/data-n02"}
-    from genbot.study.campaign import kept_subsets  # what a later design keeps: every stored student's robots
+    from genbot.study.campaign import robots_of, stored_students  # what a later design keeps: every stored student's robots
 
-    kept = kept_subsets(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo")
+    kept = robots_of(stored_students(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo"))
     assert kept == {"n01-s0": ("quadruped/0011",), "n01-s1": ("quadruped/0179",), "n02-s0": ("quadruped/0011", "quadruped/0179"),
                     "data-n02": ("quadruped/0011", "quadruped/0179")}
     largest = json.loads((tmp_path / "zoo/student/mini/n02-s0/entry.json").read_text())

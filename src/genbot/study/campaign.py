@@ -47,6 +47,11 @@ from genbot.zoo import store
 BASELINE = "baseline.json"
 
 
+def student_name(curve: str, count: int, seed: int) -> str:
+    """A curve student's name in the zoo: `n04-s1` (C2), `data-n06` (C8, one per count)."""
+    return f"n{count:02d}-s{seed}" if curve == "C2" else f"data-n{count:02d}"
+
+
 @dataclass(frozen=True)
 class CurveStudent:
     """One student of the curve: `curve` C2 (all of each robot's data) or C8 (one robot's data
@@ -60,7 +65,7 @@ class CurveStudent:
 
     @property
     def name(self) -> str:
-        return f"n{self.count:02d}-s{self.seed}" if self.curve == "C2" else f"data-n{self.count:02d}"
+        return student_name(self.curve, self.count, self.seed)
 
     def key(self, plan: CountPlan) -> str:
         """The name plus a hash of what it is trained on and how (the plan's distillation schedule): a
@@ -69,6 +74,11 @@ class CurveStudent:
                     plan.distill_buffer_slices, plan.model)
         digest = hashlib.sha256(f"{self.robots}|{self.data_fraction:g}|{schedule}".encode()).hexdigest()[:8]
         return f"{self.name}-{digest}"
+
+
+def _stands(subset: tuple[str, ...] | None, count: int, passed: list[str]) -> bool:
+    """Whether an earlier design's subset still serves for `count` robots: all its robots pass."""
+    return subset is not None and len(subset) == count and set(subset) <= set(passed)
 
 
 def draw_subsets(passed: list[str], count: int, seeds: int, seed: int,
@@ -82,8 +92,7 @@ def draw_subsets(passed: list[str], count: int, seeds: int, seed: int,
         return []
     if count == len(passed):
         return [tuple(passed)]
-    pool = set(passed)
-    standing = [k if k is not None and len(k) == count and set(k) <= pool else None for k in [*kept, *[None] * seeds][:seeds]]
+    standing = [k if _stands(k, count, passed) else None for k in [*kept, *[None] * seeds][:seeds]]
     subsets: list[tuple[str, ...]] = []
     rng = np.random.default_rng([seed, count])
     for s in range(seeds):
@@ -110,13 +119,12 @@ def design(plan: CountPlan, passed: list[str], kept: Mapping[str, tuple[str, ...
     kept = kept or {}
     out = []
     for n in plan.counts:
-        earlier = [kept.get(f"n{n:02d}-s{s}") for s in range(plan.seeds)]
+        earlier = [kept.get(student_name("C2", n, s)) for s in range(plan.seeds)]
         out += [CurveStudent("C2", n, s, robots) for s, robots in enumerate(draw_subsets(passed, n, plan.seeds, plan.seed, earlier))]
     for n in plan.data_counts:
         if 1 < n <= len(passed):
-            held = kept.get(f"data-n{n:02d}")
-            robots = held if held is not None and len(held) == n and set(held) <= set(passed) else tuple(passed[:n])
-            out.append(CurveStudent("C8", n, 0, robots, 1.0 / n))
+            held = kept.get(student_name("C8", n, 0))
+            out.append(CurveStudent("C8", n, 0, held if held is not None and _stands(held, n, passed) else tuple(passed[:n]), 1.0 / n))
     return out
 
 
@@ -256,30 +264,26 @@ def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool, res
     return data
 
 
-def _stored_student(plan: CountPlan, name: str, root: Path) -> store.Entry | None:
-    """The zoo's entry for the student `name` if it was trained on the plan's schedule (epochs,
+def stored_students(plan: CountPlan, root: Path) -> dict[str, store.Entry]:
+    """The zoo's students for this plan, by name, that were trained on the plan's schedule (epochs,
     batch mode) and evaluated on every test robot under this plan's protocol."""
-    folder = root / "student" / plan.name / name
-    if not (folder / store.ENTRY).is_file():
-        return None
-    entry = store.get(f"student/{plan.name}/{name}", root)
-    evaluation, schedule = entry.data.get("evaluation", {}), entry.data.get("distill", {})
-    same = ((schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
-            and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})))
-    return entry if same else None
+    out: dict[str, store.Entry] = {}
+    for path in sorted((root / "student" / plan.name).glob(f"*/{store.ENTRY}")):
+        entry = store.get(f"student/{plan.name}/{path.parent.name}", root)
+        evaluation, schedule = entry.data.get("evaluation", {}), entry.data.get("distill", {})
+        if ((schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
+                and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {}))):
+            out[path.parent.name] = entry
+    return out
 
 
-def kept_subsets(plan: CountPlan, root: Path) -> dict[str, tuple[str, ...]]:
-    """The robots of every student the zoo holds for this plan on its schedule, by name."""
-    folder = root / "student" / plan.name
-    names = sorted(p.parent.name for p in folder.glob(f"*/{store.ENTRY}")) if folder.is_dir() else []
-    return {name: tuple(entry.data.get("robots", ())) for name in names if (entry := _stored_student(plan, name, root)) is not None}
+def robots_of(entries: dict[str, store.Entry]) -> dict[str, tuple[str, ...]]:
+    """Each stored student's training robots, by name: the subsets a later design keeps."""
+    return {name: tuple(entry.data.get("robots", ())) for name, entry in entries.items()}
 
 
-def _student_entry(plan: CountPlan, student: CurveStudent, root: Path) -> store.Entry | None:
-    """The zoo's entry for this student if it was trained on the same robots and data, on the plan's
-    schedule, and evaluated under this plan's protocol (`_stored_student`)."""
-    entry = _stored_student(plan, student.name, root)
+def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry | None:
+    """`entry` if it holds this student: the same robots and data fraction."""
     same = entry is not None and (tuple(entry.data.get("robots", ())) == student.robots
                                   and entry.data.get("data_fraction") == student.data_fraction)
     return entry if same else None
@@ -423,13 +427,14 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     if max_pool is not None:
         passed = passed[:max_pool]
         plan = replace(plan, counts=(len(passed),)) if passed else plan
-    students = design(plan, passed, kept_subsets(plan, students_at))
+    stored = stored_students(plan, students_at)
+    students = design(plan, passed, robots_of(stored))
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     entries: dict[str, store.Entry] = {}
     trained = 0
     for student in training_order(students):
-        entry = _student_entry(plan, student, students_at)
+        entry = _trained_as(stored.get(student.name), student)
         if entry is None and not from_zoo and (max_students is None or trained < max_students):
             trained += 1
             entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest,
