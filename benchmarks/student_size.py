@@ -7,6 +7,9 @@ experts' own robots; only the plan's `model` differs. Prints, per size: distilla
 samples/s, the mean held-out return, the mean on the training robots and its ratio to the
 experts' own; then the held-out difference (paper - cpu) with a 95 % interval from a paired
 bootstrap over test robots, and each test robot's pair of returns.
+A size the zoo already holds a plan student of (the same robots in the same order, the plan's
+schedule and protocol, this size's widths, all of the data) is read from its entry, not trained
+again: the study's `n06-s0` is the `cpu` side at its six robots.
 Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--work DIR] [--json F]
 """
 
@@ -20,13 +23,25 @@ from pathlib import Path
 
 import numpy as np
 
+from genbot.generate.variants import RobotId
 from genbot.host import machine_line
-from genbot.io import read_json, read_jsonl
-from genbot.resources import Resources
-from genbot.study.campaign import CurveStudent, expert_return, train_student
+from genbot.io import read_json
+from genbot.policy.config import URMA_PRESETS
+from genbot.study.campaign import CurveStudent, expert_return, stored_students, train_student
 from genbot.study.layout import StudyLayout
-from genbot.study.plan import COUNT_PLANS
+from genbot.study.plan import COUNT_PLANS, CountPlan
 from genbot.zoo import store
+
+
+def stored(plan: CountPlan, robots: tuple[str, ...], zoo: Path) -> store.Entry | None:
+    """The zoo's student of `plan` on exactly `robots` with all of their data and `plan.model`'s widths."""
+    widths = URMA_PRESETS[plan.model].to_dict()
+    for entry in stored_students(plan, zoo).values():
+        config = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.data["model_config"].items()}
+        if (tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0
+                and config == {k: tuple(v) if isinstance(v, list) else v for k, v in widths.items()}):
+            return entry
+    return None
 
 
 def main() -> None:
@@ -38,36 +53,41 @@ def main() -> None:
     args = parser.parse_args()
     base = COUNT_PLANS[args.plan]
     zoo = store.default_root()
-    experts = {r: expert_return(store.get(store.expert_id(r), zoo)) for r in args.robots}
+    robots = tuple(str(RobotId.parse(r)) for r in args.robots)
+    experts = {r: expert_return(store.get(store.expert_id(r), zoo)) for r in robots}
     print(machine_line())
     print(f"plan {base.name}: {base.distill_epochs} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
           f"{base.collect_steps} x {base.collect_envs} demonstration steps per robot; evaluation {base.eval_envs} envs x {base.eval_steps} steps")
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
-    student = CurveStudent("size", len(args.robots), 0, tuple(args.robots))
+    student = CurveStudent("size", len(robots), 0, robots)
     results = {}
     for size in ("cpu", "paper"):
         plan = replace(base, model=size)
-        layout = StudyLayout(work)
-        entry = train_student(plan, student, zoo, work / "zoo", layout, largest=False, resources=Resources())
-        folder = str(layout.student(student.key(plan)))
-        seconds = sum(row["seconds"] for row in read_jsonl(work / "tasks.jsonl") if row["stage"] == "distill" and row.get("out") == folder)
-        history = read_json(Path(folder) / "metrics.json")["history"]
+        entry = stored(plan, student.robots, zoo)
+        if entry is not None:
+            print(f"{size:5s} URMA: read from the zoo ({entry.id}, distilled on {entry.data['machine']})")
+            cost = entry.data["distill"]
+        else:
+            layout = StudyLayout(work)
+            entry = train_student(plan, student, zoo, work / "zoo", layout, largest=False, resources=base.resources)
+            history = read_json(layout.student(student.key(plan)) / "metrics.json")["history"]
+            cost = {k: sum(h[k] for h in history) for k in ("samples", "train_seconds")}
+        seconds, rate = cost["train_seconds"], cost["samples"] / cost["train_seconds"]
         test = {r: v["mean_return"] for r, v in entry.data["evaluation"]["test"].items()}
         train = {r: v["mean_return"] for r, v in entry.data["evaluation"]["train"].items()}
-        results[size] = {"test": test, "train": train, "seconds": seconds,
-                         "samples_per_second": float(np.mean([h["samples_per_second"] for h in history]))}
+        results[size] = {"test": test, "train": train, "seconds": seconds, "samples_per_second": rate, "entry": entry.id}
         own = float(np.mean(list(experts.values())))
         print(f"{size:5s} URMA: distillation {seconds:5.0f} s, {results[size]['samples_per_second']:6.0f} samples/s; "
               f"held-out mean {np.mean(list(test.values())):.2f}; own robots {np.mean(list(train.values())):.2f} = "
               f"{np.mean(list(train.values())) / own:.2f}x the experts' {own:.2f}", flush=True)
-    robots = list(results["cpu"]["test"])
-    diff = np.array([results["paper"]["test"][r] - results["cpu"]["test"][r] for r in robots])
+    tests = list(results["cpu"]["test"])
+    diff = np.array([results["paper"]["test"][r] - results["cpu"]["test"][r] for r in tests])
     rng = np.random.default_rng(0)
     boots = [diff[rng.integers(0, len(diff), len(diff))].mean() for _ in range(10_000)]
     lo, hi = np.percentile(boots, [2.5, 97.5])
-    print(f"held-out paper - cpu: {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, paired bootstrap over {len(robots)} test robots)")
-    for r in robots:
+    print(f"held-out paper - cpu: {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, paired bootstrap over {len(tests)} test robots)")
+    for r in tests:
         print(f"  {r:15s} cpu {results['cpu']['test'][r]:6.2f}  paper {results['paper']['test'][r]:6.2f}")
     if args.json:
         with open(args.json, "w") as f:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from genbot.study.campaign import CurveStudent, design, draw_subsets, training_order
-from genbot.study.campaign_report import bootstrap, by_trait, verdict
+from genbot.study.campaign_report import bootstrap, by_trait, shown_knees, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
 from conftest import ROBOTS
@@ -92,6 +92,21 @@ def test_test_returns_are_grouped_by_trait_beside_the_pool_that_shares_it():
     assert set(groups) == {("knees", 1), ("knees", 2), ("knee limit", "none"), ("knee limit", "limited")}
 
 
+def test_knee_counts_shown_in_training_are_compared_within_a_count():
+    from types import SimpleNamespace
+
+    one, three = "quadruped/0008", "quadruped/0274"  # test robots with 1 and 3 knees per leg
+    students = [CurveStudent("C2", 1, 0, ("quadruped/0011",)), CurveStudent("C2", 1, 1, ("quadruped/0231",)),
+                CurveStudent("C2", 2, 0, ("quadruped/0011", "quadruped/0231")), CurveStudent("C8", 2, 0, ("quadruped/0011", "quadruped/0231"), 0.5)]
+    returns = {"n01-s0": (10.0, 1.0), "n01-s1": (2.0, 6.0), "n02-s0": (8.0, 5.0), "data-n02": (100.0, 100.0)}  # C8 is left out
+    entries = {name: SimpleNamespace(data={"evaluation": {"test": {one: {"mean_return": a}, three: {"mean_return": b}}}})
+               for name, (a, b) in returns.items()}
+    rows = {r["knees"]: r for r in shown_knees(students, entries, [one, three])}
+    assert rows[1] == {"knees": 1, "shown_pairs": 2, "shown": 9.0, "unshown_pairs": 1, "unshown": 2.0, "difference": 8.0, "counts_compared": 1}
+    assert rows[3] == {"knees": 3, "shown_pairs": 2, "shown": 5.5, "unshown_pairs": 1, "unshown": 1.0, "difference": 5.0, "counts_compared": 1}
+    assert set(rows) == {1, 3}
+
+
 @pytest.mark.slow
 def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps(MINI))
@@ -129,6 +144,13 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     report = (tmp_path / "report/report.md").read_text()
     assert "Verdict: inconclusive" in report
     assert "## Reading the result" in report and "Expert quality: 2 of 2 experts passed" in report and "## Test robots by trait" in report
+    assert "Data volume on the same robots: 2 robots with 0.5 of the data each (C8)" in report and "(student/mini/n02-s0)" in report
+    # both test robots have one knee: shown to n01-s0 (quadruped/11) and n02-s0, never to n01-s1 (quadruped/179, two knees)
+    (knee,) = summary["shown_knees"]
+    assert (knee["knees"], knee["shown_pairs"], knee["unshown_pairs"], knee["counts_compared"]) == (1, 4, 2, 1)
+    test = {s["student"]: s["test_mean"] for s in summary["students"]}
+    assert knee["difference"] == pytest.approx(test["student/mini/n01-s0"] - test["student/mini/n01-s1"])
+    assert "## Knee counts shown in training" in report and "(1 knee) against one whose count none has" in report
     # what it cost: every expert's training and every student's distillation, as their entries record it
     assert "the 2 experts trained for" in report and "4 of the 4 students distilled for" in report
     assert all(s["distill_hours"] > 0 for s in summary["students"]) and all(e["train_hours"] > 0 for e in summary["experts"])

@@ -150,13 +150,16 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
         "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
         "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
-        "per_robot": per_robot, "by_trait": by_trait(per_robot, traits), "protocol": base["protocol"] if base else None,
+        "per_robot": per_robot, "by_trait": by_trait(per_robot, traits), "shown_knees": shown_knees(students, entries, tests),
+        "protocol": base["protocol"] if base else None,
     }
 
 
 def diagnosis(summary: dict[str, Any]) -> list[str]:
     """What the measurements say about the causes the issue names for an unclear curve: expert
-    quality, evaluation noise, test robots that no student walks, and traits the pool lacks."""
+    quality, evaluation noise, test robots that no student walks, data volume on the same robots
+    (a C8 student against the C2 student of its robots), knee counts shown in training or not, and
+    traits the pool lacks."""
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
         out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
@@ -172,6 +175,17 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     if rows:
         out.append(f"Test robots no student walks (every student below {UNWALKED:g}/60): {len(unwalked)} of {len(rows)}"
                    + (f" ({', '.join(unwalked)})." if unwalked else "."))
+    full = {tuple(r["robots"]): r for r in summary["students"] if r["curve"] == "C2"}
+    pairs = [(r, full[tuple(r["robots"])]) for r in summary["students"] if r["curve"] == "C8" and tuple(r["robots"]) in full]
+    if pairs:
+        out.append("Data volume on the same robots: " + "; ".join(
+            f"{a['count']} robots with {a['data_fraction']:.3g} of the data each (C8) {_f(a['test_mean'])} "
+            f"against {_f(b['test_mean'])} with all of it ({b['student']})"
+            for a, b in pairs) + ".")
+    compared = [r for r in summary.get("shown_knees", []) if r["difference"] is not None]
+    if compared:
+        out.append("Knee counts shown in training: within a count, a test robot whose knee count a training robot shares scores "
+                   + ", ".join(f"{r['difference']:+.2f} ({r['knees']} knee{'' if r['knees'] == 1 else 's'})" for r in compared) + " against one whose count none has.")
     unseen = [g for g in summary.get("by_trait", []) if g["passed_experts"] == 0]
     if unseen and points:
         key = f"n{points[-1]['count']}"
@@ -206,6 +220,31 @@ def by_trait(per_robot: list[dict[str, Any]], passed_traits: list[dict[str, Any]
             row.update({k: (float(np.mean([r[k] for r in members])) if members[0][k] is not None else None) for k in keys})
             groups.append(row)
     return groups
+
+
+def shown_knees(students, entries, tests: list[str]) -> list[dict[str, Any]]:
+    """The C2 students' test returns by the test robot's knee count, split by whether a training
+    robot had that count: how far a student carries a morphology it was shown against one it never
+    saw. Students with more robots are shown more counts, so the pooled means mix in the count's
+    own effect; `difference` compares the two within each count that has both and averages over
+    those counts."""
+    pairs: dict[int, dict[int, dict[bool, list[float]]]] = {}
+    for s in students:
+        if s.curve != "C2" or s.name not in entries:
+            continue
+        shown = {_robot_traits(r)["knees"] for r in s.robots}
+        test = entries[s.name].data["evaluation"]["test"]
+        for t in tests:
+            knees = _robot_traits(t)["knees"]
+            pairs.setdefault(knees, {}).setdefault(s.count, {True: [], False: []})[knees in shown].append(test[t]["mean_return"])
+    rows = []
+    for knees, by_count in sorted(pairs.items()):
+        pooled = {flag: [v for split in by_count.values() for v in split[flag]] for flag in (True, False)}
+        within = [np.mean(split[True]) - np.mean(split[False]) for split in by_count.values() if split[True] and split[False]]
+        rows.append({"knees": knees, "shown_pairs": len(pooled[True]), "shown": float(np.mean(pooled[True])) if pooled[True] else None,
+                     "unshown_pairs": len(pooled[False]), "unshown": float(np.mean(pooled[False])) if pooled[False] else None,
+                     "difference": float(np.mean(within)) if within else None, "counts_compared": len(within)})
+    return rows
 
 
 def figure(summary: dict[str, Any], path: Path) -> None:
@@ -324,6 +363,15 @@ def markdown(summary: dict[str, Any]) -> str:
                   "|---|---|---|---|" + "---|" * len(gkeys)]
         lines += [f"| {g['trait']} | {g['value']} | {g['test_robots']} | {g['passed_experts']} | " + " | ".join(_f(g[k]) for k in gkeys) + " |"
                   for g in groups]
+    if summary.get("shown_knees"):
+        lines += ["", "## Knee counts shown in training", "",
+                  "Every C2 student's return on each test robot, split by whether one of the student's training robots has the test "
+                  "robot's knee count. The last column compares the two within each count of robots that has both, then averages.", "",
+                  "| knees | shown: mean (student-robot pairs) | not shown: mean (pairs) | shown - not shown, within a count (counts) |",
+                  "|---|---|---|---|"]
+        lines += [f"| {r['knees']} | {_f(r['shown'])} ({r['shown_pairs']}) | {_f(r['unshown'])} ({r['unshown_pairs']}) | "
+                  f"{'-' if r['difference'] is None else format(r['difference'], '+.2f')} ({r['counts_compared']}) |"
+                  for r in summary["shown_knees"]]
     return "\n".join(lines) + "\n"
 
 
