@@ -185,7 +185,8 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     compared = [r for r in summary.get("shown_knees", []) if r["difference"] is not None]
     if compared:
         out.append("Knee counts shown in training: within a count, a test robot whose knee count a training robot shares scores "
-                   + ", ".join(f"{r['difference']:+.2f} ({r['knees']} knee{'' if r['knees'] == 1 else 's'})" for r in compared) + " against one whose count none has.")
+                   + ", ".join(f"{r['difference']:+.2f} ({r['knees']} knee{'' if r['knees'] == 1 else 's'})" for r in compared)
+                   + " against one whose count none has.")
     unseen = [g for g in summary.get("by_trait", []) if g["passed_experts"] == 0]
     if unseen and points:
         key = f"n{points[-1]['count']}"
