@@ -35,11 +35,9 @@ from genbot.zoo import store
 
 def stored(plan: CountPlan, robots: tuple[str, ...], zoo: Path) -> store.Entry | None:
     """The zoo's student of `plan` on exactly `robots` with all of their data and `plan.model`'s widths."""
-    widths = URMA_PRESETS[plan.model].to_dict()
+    widths = json.loads(json.dumps(URMA_PRESETS[plan.model].to_dict()))  # as an entry stores it: tuples become lists
     for entry in stored_students(plan, zoo).values():
-        config = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.data["model_config"].items()}
-        if (tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0
-                and config == {k: tuple(v) if isinstance(v, list) else v for k, v in widths.items()}):
+        if tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0 and entry.data["model_config"] == widths:
             return entry
     return None
 
