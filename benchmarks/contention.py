@@ -5,8 +5,9 @@ With one other process spinning on a core, OpenMP worker threads that spin at th
 it went from about 1.4 s to 16 s. This runs a short `cpu`-preset training of quadruped/8 in a fresh
 process per configuration (the wait policy must be set before the OpenMP runtime starts), idle and
 beside `python -c 'while 1: pass'`, and prints the median iteration (collect + update) and the
-contended/idle ratio per wait policy. Target: contended <= 2.5x idle, idle not slower than before.
-Run: .venv/bin/python benchmarks/contention.py [--iterations 10] [--policies default PASSIVE]
+contended/idle ratio per wait policy (`PASSIVE@1`: that policy with one torch thread; the physics
+keeps its own threads). Target: contended <= 2.5x idle, idle not slower than before.
+Run: .venv/bin/python benchmarks/contention.py [--iterations 10] [--policies default PASSIVE PASSIVE@1 spin=10000]
 """
 
 from __future__ import annotations
@@ -20,14 +21,26 @@ import sys
 from iteration_child import result, start
 
 
-def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
+def policy_env(policy: str) -> dict[str, str]:
+    """This process's environment with one OpenMP wait configuration: `default` (libgomp's own),
+    `PASSIVE` or `ACTIVE` (OMP_WAIT_POLICY), or `spin=N` (no policy, GOMP_SPINCOUNT=N: spin N
+    rounds at a barrier, then sleep). A suffix `@T` (read by `measure`) sets T torch threads."""
+    policy = policy.partition("@")[0]
     env = dict(os.environ)
-    env.pop("OMP_WAIT_POLICY", None)
-    if policy != "default":
+    for var in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT"):
+        env.pop(var, None)
+    if policy.startswith("spin="):
+        env["GOMP_SPINCOUNT"] = policy.removeprefix("spin=")
+    elif policy != "default":
         env["OMP_WAIT_POLICY"] = policy
+    return env
+
+
+def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
+    env, threads = policy_env(policy), policy.partition("@")[2]
     hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if busy else None
     try:
-        return result(start(iterations, env))
+        return result(start(iterations, env, int(threads or 0)))
     finally:
         if hog is not None:
             hog.kill()

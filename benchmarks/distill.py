@@ -1,27 +1,30 @@
-"""Benchmark: distillation throughput (both batching modes) against this run's arithmetic limit, and
-loader RAM as the dataset grows.
+"""Benchmark: distillation throughput (both batching modes, one thread against two) against this
+run's arithmetic limit, and loader RAM as the dataset grows.
 
 Data: demonstration files written by the collector's own writer (`genbot.data.demos`), for a mix
 of quadrupeds, hexapods and humanoids (8 to 23 joints), filled with random values: throughput
 and memory do not depend on the numbers. (1) Training samples/s of `distill` with the paper-size
 and the `cpu` URMA for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512 in
-per-robot segments), one epoch each, same data, same buffer, the two modes alternating over
-`--rounds` rounds (medians), so a host whose speed drifts slows both alike; the ratio
-mixed/per-robot and the target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26).
-(2) The arithmetic limit of this machine in this run: the URMA's matmul FLOPs per sample
-(forward + backward, counted by `torch.utils.flop_counter`) and a sustained float32 matmul probe
-on 2 threads before and after, so a run on a slow host reads as a share of what the host can do.
-(3) Peak RSS of a process that streams one epoch through the slice loader with a fixed 8-slice
-buffer, for the dataset and for 4x as many robots: with a buffer-bounded loader the two peaks
-match. `--profile` prints where one paper-size per-robot optimizer step spends its time
-(torch.profiler) instead.
-Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--profile]
+per-robot segments), one epoch each, same data, same buffer, under the CLI's OpenMP wait policy
+(PASSIVE), on `distill`'s default of one torch thread and, as the baseline, on two (what a
+distillation inside `genbot study` ran on before); the four alternate over `--rounds` rounds
+(medians), so a host whose speed drifts slows all alike. Printed: mixed/per-robot, one/two
+threads, and the target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26). `--busy`
+runs it all beside one busy process (`python -c 'while 1: pass'`). (2) The arithmetic limit of
+this machine in this run: the URMA's matmul FLOPs per sample (forward + backward, counted by
+`torch.utils.flop_counter`) and a sustained float32 matmul probe on 2 threads before and after, so
+a run on a slow host reads as a share of what the host can do. (3) Peak RSS of a process that
+streams one epoch through the slice loader with a fixed 8-slice buffer, for the dataset and for
+4x as many robots: with a buffer-bounded loader the two peaks match. `--profile` prints where
+one paper-size per-robot optimizer step spends its time (torch.profiler) instead.
+Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -30,8 +33,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as `genbot` sets it: before torch loads OpenMP
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 ROBOTS = ("quadruped/8", "quadruped/120", "hexapod/8", "hexapod/300", "humanoid/12", "humanoid/300")
 STEPS, ENVS = 200, 256
@@ -133,6 +138,7 @@ def profile_step() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=2, help="rounds of both modes per model size (default: 2)")
+    parser.add_argument("--busy", action="store_true", help="run the throughput rounds beside one busy process")
     parser.add_argument("--profile", action="store_true", help="profile one paper-size per-robot step instead")
     parser.add_argument("--stream", nargs="+", metavar="FILE", help=argparse.SUPPRESS)  # the RSS probe's own subprocess
     args = parser.parse_args()
@@ -157,27 +163,35 @@ def main() -> None:
         base = write_files(tmp / "x1", 1)
         big = write_files(tmp / "x4", 4)
         per_robot_rate = {}
-        for size in ("paper", "cpu"):
-            rates: dict[str, list[float]] = {"per-robot": [], "mixed": []}
-            for r in range(args.rounds):
-                for mode in rates:
-                    cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
-                    start = time.perf_counter()
-                    metrics = distill(base, tmp / f"run_{size}_{mode}_{r}", cfg)
-                    rates[mode].append(metrics["history"][0]["samples_per_second"])
-                    print(f"{size:5s} URMA {mode:10s} round {r + 1}: {rates[mode][-1]:8.0f} samples/s (epoch incl. validation "
-                          f"{time.perf_counter() - start:.0f} s, val loss {metrics['best_val_loss']:.4f})", flush=True)
-            per_robot, mixed = statistics.median(rates["per-robot"]), statistics.median(rates["mixed"])
-            per_robot_rate[size] = per_robot
-            print(f"{size:5s} URMA medians: per-robot {per_robot:.0f}, mixed {mixed:.0f} samples/s; mixed / per-robot {mixed / per_robot:.2f}x"
-                  + (f"; per-robot / the 8,000 samples/s target: {per_robot / 8000:.2f}x" if size == "paper" else ""), flush=True)
+        hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if args.busy else None
+        try:
+            for size in ("paper", "cpu"):
+                rates: dict[tuple[int, str], list[float]] = {(t, m): [] for t in (1, 2) for m in ("per-robot", "mixed")}
+                for r in range(args.rounds):
+                    for threads, mode in rates:
+                        cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
+                        start = time.perf_counter()
+                        metrics = distill(base, tmp / f"run_{size}_{mode}_{threads}_{r}", cfg, threads=threads)
+                        rates[threads, mode].append(metrics["history"][0]["samples_per_second"])
+                        print(f"{size:5s} URMA {mode:10s} {threads} thread(s) round {r + 1}: {rates[threads, mode][-1]:8.0f} samples/s "
+                              f"(epoch incl. validation {time.perf_counter() - start:.0f} s, val loss {metrics['best_val_loss']:.4f})", flush=True)
+                med = {key: statistics.median(v) for key, v in rates.items()}
+                per_robot, mixed = med[1, "per-robot"], med[1, "mixed"]
+                per_robot_rate[size] = per_robot
+                print(f"{size:5s} URMA medians, 1 thread: per-robot {per_robot:.0f}, mixed {mixed:.0f} samples/s; mixed / per-robot {mixed / per_robot:.2f}x; "
+                      f"1 / 2 threads: per-robot {per_robot / med[2, 'per-robot']:.2f}x, mixed {mixed / med[2, 'mixed']:.2f}x"
+                      + (f"; per-robot / the 8,000 samples/s target: {per_robot / 8000:.2f}x" if size == "paper" else ""), flush=True)
+        finally:
+            if hog is not None:
+                hog.kill()
+                hog.wait()
         probes.append(matmul_gflops())
         limit = statistics.mean(probes)
-        print(f"matmul probe (float32, {torch.get_num_threads()} threads): {probes[0]:.0f} GFLOP/s before, {probes[1]:.0f} after")
+        print(f"matmul probe (float32, {torch.get_num_threads()} threads, idle): {probes[0]:.0f} GFLOP/s before, {probes[1]:.0f} after")
         for size, rate in per_robot_rate.items():
             flops = flops_per_sample(size)
             print(f"{size:5s} URMA: {flops / 1e6:.1f} MFLOP per sample (matmuls, forward + backward); arithmetic limit "
-                  f"{limit * 1e9 / flops:.0f} samples/s; per-robot at {rate * flops / (limit * 1e9):.0%} of it"
+                  f"{limit * 1e9 / flops:.0f} samples/s; per-robot (1 thread) at {rate * flops / (limit * 1e9):.0%} of it"
                   + (f"; 8,000 samples/s would need {8000 * flops / (limit * 1e9):.0%}" if size == "paper" else ""))
         for label, files in (("1x", base), ("4x", big)):
             out = subprocess.run([sys.executable, __file__, "--stream", *map(str, files)], capture_output=True, text=True, check=True)

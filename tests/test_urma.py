@@ -147,11 +147,21 @@ def test_distillation_lowers_validation_loss(demos, tmp_path, mode, size):
 
 
 def test_distillation_resumes(demos, tmp_path):
+    """Also: a CPU distillation trains on one torch thread by default (`genbot.cpu_threads`), records
+    the count in each epoch's row, and hands the caller's count back, even after an error."""
     cfg = DistillConfig(epochs=2, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1, val_steps=10, model=SMALL)
-    distill(demos, tmp_path, cfg)
-    with pytest.raises(GenbotError, match="--resume"):
+    caller = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
         distill(demos, tmp_path, cfg)
-    metrics = distill(demos, tmp_path, DistillConfig(**{**cfg.__dict__, "epochs": 3}), resume=True)
+        assert torch.get_num_threads() == 2
+        with pytest.raises(GenbotError, match="--resume"):
+            distill(demos, tmp_path, cfg)
+        assert torch.get_num_threads() == 2
+        metrics = distill(demos, tmp_path, DistillConfig(**{**cfg.__dict__, "epochs": 3}), resume=True, threads=None)
+    finally:
+        torch.set_num_threads(caller)
+    assert [h["threads"] for h in metrics["history"]] == [1, 1, 2]
     assert [h["epoch"] for h in metrics["history"]] == [0, 1, 2]  # the epochs before the resume are kept
     # the cost counts every epoch, the resumed run's earlier ones included
     assert metrics["samples"] == sum(h["samples"] for h in metrics["history"]) > 0

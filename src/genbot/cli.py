@@ -397,7 +397,7 @@ def cmd_distill(args: argparse.Namespace) -> None:
     console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
     with _progress(console, "distill") as progress:
         task = progress.add_task("updates", total=None, status="")
-        metrics = distill(files, args.out, cfg, device=_stage_resources(args).resolved().device, resume=args.resume,
+        metrics = distill(files, args.out, cfg, device=_stage_resources(args).resolved().device, resume=args.resume, threads=args.threads,
                           on_step=lambda row: progress.update(task, completed=row["step"], status=f"epoch {row['epoch']} loss {row['loss']:.4f}"))
     best = metrics["best_val_loss"]  # None on the ranks of a DDP run that do not validate
     console.print(f"best validation loss {'-' if best is None else f'{best:.5f}'}; checkpoints in {args.out}")
@@ -837,6 +837,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DistillConfig.learning_rate)
     p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=DistillConfig.weight_decay)
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--threads", type=POSITIVE, default=1,
+                   help="torch threads on the CPU (default: 1, faster than 2 on a passive OpenMP pool: genbot.cpu_threads)")
     _add_resource_args(p, backend=False)
     p.set_defaults(func=cmd_distill)
 

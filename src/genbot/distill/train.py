@@ -24,6 +24,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
+from genbot.cpu_threads import torch_threads
 from genbot.distill.config import DistillConfig
 from genbot.distill.data import SliceLoader, make_slices, open_robots
 from genbot.distill.objective import adamw, masked_mse, window_loss
@@ -56,7 +57,18 @@ def evaluate_loss(model: nn.Module, loader: SliceLoader, device) -> dict[int, fl
 
 def distill(
     files: list[Path], out: Path, cfg: DistillConfig, device: str = "cpu", resume: bool = False,
-    on_step: Callable[[dict[str, Any]], None] | None = None,
+    on_step: Callable[[dict[str, Any]], None] | None = None, threads: int | None = 1,
+) -> dict[str, Any]:
+    """Train (or resume) a student on `files` into `out`; its metrics. On the CPU it runs on
+    `threads` torch threads (None: the caller's): an update is thousands of small ops, and one
+    thread trained 1.5-2.7x faster than two waking a passive pool (`genbot.cpu_threads`)."""
+    with torch_threads(device, threads):
+        return _train(files, out, cfg, device, resume, on_step)
+
+
+def _train(
+    files: list[Path], out: Path, cfg: DistillConfig, device: str, resume: bool,
+    on_step: Callable[[dict[str, Any]], None] | None,
 ) -> dict[str, Any]:
     from torch.utils.tensorboard import SummaryWriter
 
@@ -130,7 +142,8 @@ def distill(
         per_robot = evaluate_loss(model, val, device)
         val_loss = sum(per_robot.values()) / max(1, len(per_robot))
         row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world,
-               "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0]}
+               "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0],
+               "threads": torch.get_num_threads()}
         history.append(row)
         if rank == 0:
             for k in ("train_loss", "val_loss", "samples_per_second", "lr"):

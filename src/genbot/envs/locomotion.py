@@ -10,13 +10,12 @@ Implements rsl-rl-lib's VecEnv: observation groups `actor` and `critic`, `time_o
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-from typing import Iterator
 
 import torch
 from tensordict import TensorDict
 
 from genbot import spec
+from genbot.cpu_threads import torch_threads
 from genbot.envs import (
     commands,
     curriculum,
@@ -37,23 +36,6 @@ try:  # rsl-rl is the consumer; the env does not need it to run
     from rsl_rl.env import VecEnv
 except ImportError:  # pragma: no cover
     VecEnv = object
-
-
-@contextmanager
-def _one_torch_thread(device: torch.device) -> Iterator[None]:
-    """Run a step's torch work on one thread when it runs on the CPU. It is a few hundred ops on
-    [num_envs, ~20] tensors; on two threads every one that goes parallel wakes the pool, and
-    `read_state` took 3.7-5.2 ms instead of 1.9 (quadruped/8, 512 envs, 2 cores). The physics
-    runs on MuJoCo's own threads either way, and the result does not depend on the thread count."""
-    threads = torch.get_num_threads()
-    if device.type != "cpu" or threads == 1:
-        yield
-        return
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
 
 
 class LocomotionEnv(VecEnv):
@@ -160,7 +142,7 @@ class LocomotionEnv(VecEnv):
         sim.ctrl[:] = (target + dr.joint_offset).to(sim.device, dtype)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        with _one_torch_thread(self.device):
+        with torch_threads(self.device):  # many small ops: one thread (genbot.cpu_threads)
             return self._step(actions)
 
     def _step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
