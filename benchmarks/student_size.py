@@ -1,6 +1,6 @@
 """Benchmark: the `cpu` URMA against the paper-size URMA as the CPU study's student (issue 26).
 
-Both students are made by the study's own code (`study.campaign.train_student`) from the same
+Both students are made by the study's own code (`study.campaign.train_students`) from the same
 demonstrations of the given zoo experts, with the `cpu-quadruped` plan's schedule (collection,
 offline distillation, seed) and evaluated under its protocol on its 24 test quadrupeds and on the
 experts' own robots; only the plan's `model` differs. Prints, per size: distillation wall time and
@@ -27,7 +27,7 @@ from genbot.generate.variants import RobotId
 from genbot.host import machine_line
 from genbot.io import read_json
 from genbot.policy.config import URMA_PRESETS
-from genbot.study.campaign import CurveStudent, expert_return, stored_students, train_student
+from genbot.study.campaign import CurveStudent, expert_return, stored_students, train_students
 from genbot.study.layout import StudyLayout
 from genbot.study.plan import COUNT_PLANS, CountPlan
 from genbot.zoo import store
@@ -68,7 +68,7 @@ def main() -> None:
             cost = entry.data["distill"]
         else:
             layout = StudyLayout(work)
-            entry = train_student(plan, student, zoo, work / "zoo", layout, largest=False, resources=base.resources)
+            (_, entry), = train_students(plan, [student], zoo, work / "zoo", layout, largest=0, resources=base.resources)
             history = read_json(layout.student(student.key(plan)) / "metrics.json")["history"]
             cost = {k: sum(h[k] for h in history) for k in ("samples", "train_seconds")}
         seconds, rate = cost["train_seconds"], cost["samples"] / cost["train_seconds"]

@@ -109,7 +109,7 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
 
 @pytest.mark.slow
 def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
-    (tmp_path / "plan.json").write_text(json.dumps(MINI))
+    (tmp_path / "plan.json").write_text(json.dumps({**MINI, "resources": {"distill": {"workers": 2}}}))
     assert isinstance(load_plan(str(tmp_path / "plan.json")), CountPlan)
     common = ("--zoo", "zoo", "--work", "work")
     r = genbot("study", "plan.json", *common, "--max-experts", "1", "--experts-only", cwd=tmp_path)
@@ -131,6 +131,10 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
     students = {s["student"] for s in summary["students"]}
     assert students == {"student/mini/n01-s0", "student/mini/n01-s1", "student/mini/n02-s0", "student/mini/data-n02"}
+    # students distil two at a time: the capped stop's one in its own process, then two side by side in
+    # a pool, then the last one alone again
+    rows = [json.loads(line) for line in (tmp_path / "work/tasks.jsonl").read_text().splitlines()]
+    assert len({r["pid"] for r in rows if r["stage"] == "distill"}) == 4
     from genbot.study.campaign import robots_of, stored_students  # what a later design keeps: every stored student's robots
 
     kept = robots_of(stored_students(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo"))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -289,29 +289,38 @@ def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry
     return entry if same else None
 
 
-def train_student(plan: CountPlan, student: CurveStudent, root: Path, students_at: Path, work: StudyLayout, largest: bool,
-                  resources: Resources) -> store.Entry:
-    """Demonstrations from the zoo's experts (`root`), offline distillation, evaluation, and the
-    student's entry in `students_at`."""
-    res = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
-    cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=res.backend, device=res.device)
-    tasks = [CollectTask(f"{store.PREFIX}{store.expert_id(rid)}", rid, str(work.demo(rid)), cfg, str(root)) for rid in student.robots]
-    require_done(run_tasks(collect_task, tasks, res, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
-    key = student.key(plan)
-    folder = work.student(key)
-    res = resources.distill.resolved()
-    cfg = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
-                        buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
-                        seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
-    task = DistillTask(tuple(t.out for t in tasks), str(folder), cfg, res.device, res.nproc)
-    require_done(run_tasks(distill_task, [task], res, lambda t: {"out": t.out}, work.task_log("distill")), "students")
-    policy = str(folder / "best.pt")
-    evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, key, plan, resources),
-                  "train": _evaluate_all(policy, list(student.robots), work, key, plan, resources)}
-    notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
-             "data_fraction": student.data_fraction}
-    return store.add_student(folder, f"{plan.name}/{student.name}", students_at, evaluation=evaluation, replace=True, notes=notes,
-                             onnx=largest)
+def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path, students_at: Path, work: StudyLayout, largest: int,
+                   resources: Resources) -> Iterator[tuple[CurveStudent, store.Entry]]:
+    """Each student with its entry in `students_at`, as each is stored: demonstrations from the
+    zoo's experts (`root`), offline distillation, evaluation on the test robots and its own. The
+    students distil `resources.distill.workers` at a time, since a distillation runs on one
+    thread (`genbot.cpu_threads`): two `cpu` URMA students side by side made 1.77-1.80x the samples
+    per second of one (benchmarks/side_by_side.py). The C2 student at the `largest` count also gets ONNX."""
+    collect = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
+    collect_cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=collect.backend,
+                                device=collect.device)
+    distill = resources.distill.resolved()
+    for start in range(0, len(students), distill.workers):
+        batch = students[start : start + distill.workers]
+        robots = list(dict.fromkeys(rid for student in batch for rid in student.robots))
+        tasks = [CollectTask(f"{store.PREFIX}{store.expert_id(rid)}", rid, str(work.demo(rid)), collect_cfg, str(root)) for rid in robots]
+        require_done(run_tasks(collect_task, tasks, collect, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
+        jobs = [DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(student.key(plan))),
+                            DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+                                          buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                                          seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model]),
+                            distill.device, distill.nproc) for student in batch]
+        require_done(run_tasks(distill_task, jobs, distill, lambda t: {"out": t.out}, work.task_log("distill")), "students")
+        for student in batch:
+            policy = str(work.student(student.key(plan)) / "best.pt")
+            evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, student.key(plan), plan,
+                                                                              resources),
+                          "train": _evaluate_all(policy, list(student.robots), work, student.key(plan), plan, resources)}
+            notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
+                     "data_fraction": student.data_fraction}
+            yield student, store.add_student(work.student(student.key(plan)), f"{plan.name}/{student.name}", students_at,
+                                             evaluation=evaluation, replace=True, notes=notes,
+                                             onnx=student.curve == "C2" and student.count == largest)
 
 
 CLIP_STEPS = 160  # 3.2 s of control, every 4th step kept: a 40-frame GIF of about half a megabyte
@@ -431,20 +440,15 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     students = design(plan, passed, robots_of(stored))
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
-    entries: dict[str, store.Entry] = {}
-    trained = 0
-    for student in training_order(students):
-        entry = _trained_as(stored.get(student.name), student)
-        if entry is None and not from_zoo and (max_students is None or trained < max_students):
-            trained += 1
-            entry = train_student(plan, student, root, students_at, work, student.curve == "C2" and student.count == largest,
-                                  resources)
-            for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced
-                stale.unlink()
-            test = entry.data["evaluation"]["test"]
-            log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
-        if entry is not None:
-            entries[student.name] = entry
+    kept = {s.name: e for s in students if (e := _trained_as(stored.get(s.name), s)) is not None}
+    todo = [] if from_zoo else [s for s in training_order(students) if s.name not in kept][:max_students]
+    for student, entry in train_students(plan, todo, root, students_at, work, largest, resources):
+        for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced
+            stale.unlink()
+        test = entry.data["evaluation"]["test"]
+        log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
+        kept[student.name] = entry
+    entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]
     if missing:
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")

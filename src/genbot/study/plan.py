@@ -241,11 +241,12 @@ PIPELINE_ROBOTS = 2
 """The main job distils this many of the zoo's passed experts (the first in the draw's order), so
 its cost stays fixed as the zoo grows: about 3 minutes of collection and distillation per robot on 2 cores."""
 
-SIDE_BY_SIDE = Resources(experts=StageResources(workers=2), evaluate=StageResources(workers=2))
-"""The CPU plans' resources: experts and evaluations two at a time, each on half the cores. On 2 cores
-that gave 1.34-1.36x the expert iterations per hour and 1.48x the evaluations per hour of one at a
-time on both cores, with the same returns (benchmarks/results/expert_throughput_2026-12-19.txt,
-side_by_side_evaluate_2026-12-19.txt); `--workers 1` runs them one after another."""
+SIDE_BY_SIDE = Resources(experts=StageResources(workers=2), distill=StageResources(workers=2), evaluate=StageResources(workers=2))
+"""The CPU plans' resources: experts, students and evaluations two at a time, each on half the cores.
+On 2 cores that gave 1.34-1.36x the expert iterations per hour and 1.48x the evaluations per hour of
+one at a time on both cores, with the same returns (benchmarks/results/expert_throughput_2026-12-19.txt,
+side_by_side_evaluate_2026-12-19.txt), and two students 1.80x the samples per second of one
+(benchmarks/results/side_by_side_distill_2026-12-21.txt); `--workers 1` runs them one after another."""
 
 COUNT_PLANS: dict[str, CountPlan] = {
     "cpu-quadruped": CountPlan(name="cpu-quadruped", resources=SIDE_BY_SIDE),
