@@ -61,7 +61,7 @@ def distill(
 ) -> dict[str, Any]:
     """Train (or resume) a student on `files` into `out`; its metrics. On the CPU it runs on
     `threads` torch threads (None: the caller's): an update is thousands of small ops, and one
-    thread trained 1.5-2.7x faster than two waking a passive pool (`genbot.cpu_threads`)."""
+    thread trained 1.1-2.7x faster than two waking a passive pool (`genbot.cpu_threads`)."""
     with torch_threads(device, threads):
         return _train(files, out, cfg, device, resume, on_step)
 

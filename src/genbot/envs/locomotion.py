@@ -10,7 +10,6 @@ Implements rsl-rl-lib's VecEnv: observation groups `actor` and `critic`, `time_o
 
 from __future__ import annotations
 
-
 import torch
 from tensordict import TensorDict
 
