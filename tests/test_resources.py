@@ -34,8 +34,8 @@ def test_a_local_pool_splits_the_cores_over_its_workers(monkeypatch):
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)))
     assert pool_threads(2) == 4 and pool_threads(3) == 2 and pool_threads(16) == 1
-    cpu = COUNT_PLANS["cpu-quadruped"].resources  # the CPU study: experts and evaluations side by side, one student at a time
-    assert cpu.experts.workers == cpu.evaluate.workers == 2 and cpu.distill == cpu.collect == StageResources()
+    cpu = COUNT_PLANS["cpu-quadruped"].resources  # the CPU study: experts, students and evaluations side by side
+    assert cpu.experts.workers == cpu.distill.workers == cpu.evaluate.workers == 2 and cpu.collect == StageResources()
 
 
 def test_devices_follow_the_backend_and_the_gpu_request():
