@@ -24,8 +24,7 @@ from iteration_child import result, start
 def policy_env(policy: str) -> dict[str, str]:
     """This process's environment with one OpenMP wait configuration: `default` (libgomp's own),
     `PASSIVE` or `ACTIVE` (OMP_WAIT_POLICY), or `spin=N` (no policy, GOMP_SPINCOUNT=N: spin N
-    rounds at a barrier, then sleep). A suffix `@T` (read by `measure`) sets T torch threads."""
-    policy = policy.partition("@")[0]
+    rounds at a barrier, then sleep)."""
     env = dict(os.environ)
     for var in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT"):
         env.pop(var, None)
@@ -37,7 +36,8 @@ def policy_env(policy: str) -> dict[str, str]:
 
 
 def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
-    env, threads = policy_env(policy), policy.partition("@")[2]
+    name, _, threads = policy.partition("@")  # `PASSIVE@1`: that policy on T=1 torch threads
+    env = policy_env(name)
     hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if busy else None
     try:
         return result(start(iterations, env, int(threads or 0)))

@@ -312,15 +312,14 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
                             distill.device, distill.nproc) for student in batch]
         require_done(run_tasks(distill_task, jobs, distill, lambda t: {"out": t.out}, work.task_log("distill")), "students")
         for student in batch:
-            policy = str(work.student(student.key(plan)) / "best.pt")
-            evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, student.key(plan), plan,
-                                                                              resources),
-                          "train": _evaluate_all(policy, list(student.robots), work, student.key(plan), plan, resources)}
+            key = student.key(plan)
+            policy = str(work.student(key) / "best.pt")
+            evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, key, plan, resources),
+                          "train": _evaluate_all(policy, list(student.robots), work, key, plan, resources)}
             notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
                      "data_fraction": student.data_fraction}
-            yield student, store.add_student(work.student(student.key(plan)), f"{plan.name}/{student.name}", students_at,
-                                             evaluation=evaluation, replace=True, notes=notes,
-                                             onnx=student.curve == "C2" and student.count == largest)
+            yield student, store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
+                                             replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
 
 
 CLIP_STEPS = 160  # 3.2 s of control, every 4th step kept: a 40-frame GIF of about half a megabyte
