@@ -67,7 +67,7 @@ def test_a_killed_task_is_retried_and_resumes_from_its_checkpoint(cluster, tmp_p
     thread.start()
     pid = _task_pid(120)
     end = time.time() + 180
-    while not (out / "checkpoints" / "model_5.pt").is_file() and time.time() < end:
+    while not (out / "latest.pt").is_file() and time.time() < end:  # what a resume reads (written after model_<it>.pt)
         time.sleep(0.2)
     assert not (out / "metrics.json").is_file(), "the run finished before it could be killed"
     os.kill(pid, signal.SIGKILL)
