@@ -184,7 +184,8 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
-    quadruped/179 is missing: one pool takes 179 to 2 and 11 on to 4, side by side; then 179, below
+    quadruped/179 is missing: one pool takes 179 to 2 (a first pass comes before a second chance) and
+    11 on to 4, side by side; then 179, below
     the gate too, gets its own second chance, in place of its first entry, and no third."""
     from genbot.experts.fanout import run_experts
     from genbot.io import read_json, read_jsonl
@@ -200,7 +201,7 @@ def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     lines: list[str] = []
     run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lines.append)
     assert [line for line in lines if line.startswith("stage 1/4")] == [
-        "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0011 to 4, quadruped/0179 to 2)",
+        "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0179 to 2, quadruped/0011 to 4)",
         "stage 1/4: training 1 expert(s) (cpu, iterations: quadruped/0179 to 4)",
     ]
     assert [store.get(store.expert_id(r), zoo).data["iterations"] for r in ("quadruped/11", "quadruped/179")] == [4, 4]

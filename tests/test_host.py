@@ -44,3 +44,45 @@ def test_a_killed_parent_takes_its_pool_workers_with_it(tmp_path):
     while _alive(worker) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _alive(worker)
+
+
+STOPPED_PARENT = """
+import os, signal, sys, time
+from genbot.resources import StageResources
+from genbot.tasks import run_tasks
+
+def saves_and_returns_on_sigterm(i):
+    # as an expert does: SIGTERM means save and return, so the worker itself lives on
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    with open(sys.argv[1], "a") as f:
+        f.write(f"{i} {os.getpid()}\\n")
+    while not stop:
+        time.sleep(0.05)
+    return {}
+
+if __name__ == "__main__":
+    run_tasks(saves_and_returns_on_sigterm, [0, 1, 2, 3], StageResources(workers=2), label=lambda i: {"job": i})
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_pool_workers_of_a_killed_parent_take_no_queued_job(tmp_path):
+    """Two workers, four jobs (the pool queues the third already): the parent is killed while the
+    first two run; their tasks return on the SIGTERM that follows, and the workers then exit without
+    starting jobs 2 and 3 (a stopped `study` once trained two orphan experts this way)."""
+    script, started = tmp_path / "parent.py", tmp_path / "started.txt"
+    script.write_text(STOPPED_PARENT)
+    parent = subprocess.Popen([sys.executable, str(script), str(started)])
+    deadline = time.monotonic() + 60
+    while (not started.is_file() or len(started.read_text().splitlines()) < 2) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    workers = [int(line.split()[1]) for line in started.read_text().splitlines()]
+    assert len(workers) == 2 and all(_alive(pid) for pid in workers)
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 15
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)
+    assert sorted(int(line.split()[0]) for line in started.read_text().splitlines()) == [0, 1]

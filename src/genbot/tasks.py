@@ -60,10 +60,32 @@ def use_threads(threads: int) -> None:
         sys.modules["torch"].set_num_threads(threads)
 
 
+_POOL_PARENT: int | None = None
+"""In a local pool process, the process that started it (`pool_worker`); None elsewhere."""
+
+
 def pool_worker(threads: int) -> None:
     """A local pool process's initializer: it dies with its parent and runs on `threads` threads."""
+    global _POOL_PARENT
     die_with_parent()
+    _POOL_PARENT = os.getppid()
     use_threads(threads)
+
+
+def pooled(fn: Callable[[Job], Row], job: Job) -> Row:
+    """`guarded(fn, job)` in a local pool process whose parent still lives. A task that takes the
+    SIGTERM its parent's death sends as "save and return" (an expert does) leaves its worker alive,
+    and the worker would go on to the jobs already queued for it, or wait for more forever: with no
+    parent, before a job or after one, it exits instead."""
+    _exit_if_orphaned()
+    row = guarded(fn, job)
+    _exit_if_orphaned()
+    return row
+
+
+def _exit_if_orphaned() -> None:
+    if os.getppid() != _POOL_PARENT:
+        os._exit(1)
 
 
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
@@ -87,7 +109,7 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
         # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=pool_worker, initargs=(pool_threads(workers),)) as pool:
-            futures = {pool.submit(guarded, fn, job): i for i, job in enumerate(jobs)}
+            futures = {pool.submit(pooled, fn, job): i for i, job in enumerate(jobs)}
             for future in as_completed(futures):
                 finish(futures[future], future.result())
     return [r for r in rows if r is not None]
