@@ -16,8 +16,11 @@ this machine in this run: the URMA's matmul FLOPs per sample (forward + backward
 a run on a slow host reads as a share of what the host can do. (3) Peak RSS of a process that
 streams one epoch through the slice loader with a fixed 8-slice buffer, for the dataset and for
 4x as many robots: with a buffer-bounded loader the two peaks match. `--profile` prints where
-one paper-size per-robot optimizer step spends its time (torch.profiler) instead.
-Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile]
+one paper-size per-robot optimizer step spends its time (torch.profiler) instead. `--ddp` times,
+instead, one paper-size per-robot student as the study's DDP task (`genbot.study.jobs`, torchrun,
+2 processes of one thread, each taking half of every batch: the same optimizer steps) against one
+process on one thread (the baseline), alternating over the rounds.
+Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile | --ddp]
 """
 
 from __future__ import annotations
@@ -135,11 +138,33 @@ def profile_step() -> None:
     print(prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=25, max_shapes_column_width=60))
 
 
+def compare_ddp(files: list[Path], tmp: Path, rounds: int) -> None:
+    """Paper-size per-robot samples/s of one student: 2 DDP processes against 1 process, 1 thread each."""
+    from genbot.distill.config import DistillConfig
+    from genbot.io import read_json
+    from genbot.study.jobs import DistillTask, distill_task
+
+    cfg = DistillConfig(mode="per-robot", epochs=1, buffer_slices=8, repeat=1)
+    rates: dict[int, list[float]] = {1: [], 2: []}
+    for r in range(rounds):
+        for nproc in rates:
+            out = tmp / f"ddp_{nproc}_{r}"
+            status = distill_task(DistillTask(tuple(map(str, files)), str(out), cfg, nproc=nproc))["status"]
+            (row,) = read_json(out / "metrics.json")["history"]
+            rates[nproc].append(row["samples_per_second"])
+            print(f"paper URMA per-robot, {nproc} process(es) x 1 thread, round {r + 1}: {rates[nproc][-1]:8.0f} samples/s "
+                  f"({row['updates']} optimizer steps of {cfg.batch_size * cfg.accumulation} samples, {status})", flush=True)
+    one, two = (statistics.median(rates[n]) for n in (1, 2))
+    print(f"paper URMA per-robot medians: 1 process {one:.0f}, 2 DDP processes {two:.0f} samples/s; 2 / 1: {two / one:.2f}x; "
+          f"2 processes / the 8,000 samples/s target: {two / 8000:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=2, help="rounds of both modes per model size (default: 2)")
     parser.add_argument("--busy", action="store_true", help="run the throughput rounds beside one busy process")
     parser.add_argument("--profile", action="store_true", help="profile one paper-size per-robot step instead")
+    parser.add_argument("--ddp", action="store_true", help="time one student on 2 DDP processes against 1 process instead")
     parser.add_argument("--stream", nargs="+", metavar="FILE", help=argparse.SUPPRESS)  # the RSS probe's own subprocess
     args = parser.parse_args()
     if args.stream:
@@ -161,6 +186,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         base = write_files(tmp / "x1", 1)
+        if args.ddp:
+            compare_ddp(base, tmp, args.rounds)
+            return
         big = write_files(tmp / "x4", 4)
         per_robot_rate = {}
         hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if args.busy else None

@@ -1,5 +1,6 @@
 """URMA: exact size, masking, distillation on real collected data, ONNX, DDP."""
 
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -221,12 +222,16 @@ def test_urma_student_runs_in_the_evaluation_protocol(demos, tmp_path):
 @pytest.mark.slow
 def test_a_study_student_trains_as_ddp_on_two_cpu_processes(demos, tmp_path):
     """The study's distillation task with nproc 2: one torchrun job (gloo), rank 0 writing the
-    student, a rerun skipping it."""
+    student, a rerun skipping it. Each rank takes half of every batch, so the job trains on the
+    samples one process does, in the same optimizer steps."""
     from genbot.study.jobs import DistillTask, distill_task
 
     cfg = DistillConfig(epochs=1, batch_size=16, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1, val_steps=10, model=SMALL)
     task = DistillTask(tuple(str(d) for d in demos), str(tmp_path / "ddp"), cfg, nproc=2)
     assert distill_task(task)["status"] == "distilled (DDP, 2 processes)"
     assert (tmp_path / "ddp" / "best.pt").is_file()
-    assert len(read_jsonl(tmp_path / "ddp" / "progress.jsonl")) > 0
+    (ddp,) = read_jsonl(tmp_path / "ddp" / "progress.jsonl")
     assert distill_task(task)["status"] == "skipped (done)"
+    assert distill_task(replace(task, out=str(tmp_path / "one"), nproc=1))["status"] == "distilled"
+    (one,) = read_jsonl(tmp_path / "one" / "progress.jsonl")
+    assert ddp["samples"] == one["samples"] > 0 and ddp["updates"] == one["updates"] > 0

@@ -9,7 +9,9 @@ modes see the same samples per optimizer step.
 
 Output folder: `latest.pt` (every epoch, for resuming), `best.pt` (lowest mean per-robot
 validation loss), `metrics.json`, `tb/`. Multi-process (torchrun, DistributedDataParallel; gloo
-on CPU, nccl on GPUs): each rank takes every world-th slice; rank 0 writes.
+on CPU, nccl on GPUs): each rank takes every world-th slice and a world-th of every batch, so the
+run takes the optimizer steps of one process (the same samples per step, the same schedule) on
+`world` times the cores; rank 0 writes.
 """
 
 from __future__ import annotations
@@ -77,7 +79,9 @@ def _train(
     robots = open_robots(files)
     train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps, cfg.env_fraction)[rank::world]
     val_slices = make_slices(robots, "val", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)
-    train = SliceLoader(robots, train_slices, cfg.mode, cfg.loader_batch(), cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
+    if cfg.loader_batch() % world:
+        raise GenbotError(f"distill: a batch of {cfg.loader_batch()} samples does not split evenly over {world} processes")
+    train = SliceLoader(robots, train_slices, cfg.mode, cfg.loader_batch() // world, cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
     # Validation always per robot (so losses are per robot) and in a fixed order.
     val = SliceLoader(robots, val_slices, "per-robot", 256, cfg.buffer_slices, 1, 0, shuffle=False)
     model = URMA(cfg.model).to(device)
@@ -141,7 +145,7 @@ def _train(
         train_seconds = time.perf_counter() - t0
         per_robot = evaluate_loss(model, val, device)
         val_loss = sum(per_robot.values()) / max(1, len(per_robot))
-        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world,
+        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world, "updates": len(losses),
                "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0],
                "threads": torch.get_num_threads()}
         history.append(row)
