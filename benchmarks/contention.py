@@ -15,9 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 
+from busy import busy_process
 from iteration_child import result, start
 
 
@@ -38,13 +37,8 @@ def policy_env(policy: str) -> dict[str, str]:
 def measure(policy: str, iterations: int, busy: bool) -> dict[str, float]:
     name, _, threads = policy.partition("@")  # `PASSIVE@1`: that policy on T=1 torch threads
     env = policy_env(name)
-    hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if busy else None
-    try:
+    with busy_process(busy):
         return result(start(iterations, env, int(threads or 0)))
-    finally:
-        if hog is not None:
-            hog.kill()
-            hog.wait()
 
 
 def main() -> None:

@@ -40,6 +40,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as `genbot` sets it: befo
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from busy import busy_process  # noqa: E402
 
 ROBOTS = ("quadruped/8", "quadruped/120", "hexapod/8", "hexapod/300", "humanoid/12", "humanoid/300")
 STEPS, ENVS = 200, 256
@@ -191,8 +192,7 @@ def main() -> None:
             return
         big = write_files(tmp / "x4", 4)
         per_robot_rate = {}
-        hog = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if args.busy else None
-        try:
+        with busy_process(args.busy):
             for size in ("paper", "cpu"):
                 rates: dict[tuple[int, str], list[float]] = {(t, m): [] for t in (1, 2) for m in ("per-robot", "mixed")}
                 for r in range(args.rounds):
@@ -209,10 +209,6 @@ def main() -> None:
                 print(f"{size:5s} URMA medians, 1 thread: per-robot {per_robot:.0f}, mixed {mixed:.0f} samples/s; mixed / per-robot {mixed / per_robot:.2f}x; "
                       f"1 / 2 threads: per-robot {per_robot / med[2, 'per-robot']:.2f}x, mixed {mixed / med[2, 'mixed']:.2f}x"
                       + (f"; per-robot / the 8,000 samples/s target: {per_robot / 8000:.2f}x" if size == "paper" else ""), flush=True)
-        finally:
-            if hog is not None:
-                hog.kill()
-                hog.wait()
         probes.append(matmul_gflops())
         limit = statistics.mean(probes)
         print(f"matmul probe (float32, {torch.get_num_threads()} threads, idle): {probes[0]:.0f} GFLOP/s before, {probes[1]:.0f} after")
