@@ -184,9 +184,9 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
-    quadruped/179 is missing: one pool takes 179 to 2 (a first pass comes before a second chance) and
-    11 on to 4, side by side; then 179, below
-    the gate too, gets its own second chance, in place of its first entry, and no third."""
+    quadruped/179 is missing: one pool takes 179 to 2 (a first pass comes before a second chance)
+    and 11 on to 4, side by side; then 179, below the gate too, gets its own second chance, in
+    place of its first entry, and no third."""
     from genbot.experts.fanout import run_experts
     from genbot.io import read_json, read_jsonl
     from genbot.resources import StageResources

@@ -78,11 +78,16 @@ def test_pool_workers_of_a_killed_parent_take_no_queued_job(tmp_path):
     while (not started.is_file() or len(started.read_text().splitlines()) < 2) and time.monotonic() < deadline:
         time.sleep(0.1)
     workers = [int(line.split()[1]) for line in started.read_text().splitlines()]
-    assert len(workers) == 2 and all(_alive(pid) for pid in workers)
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait()
-    deadline = time.monotonic() + 15
-    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(_alive(pid) for pid in workers)
-    assert sorted(int(line.split()[0]) for line in started.read_text().splitlines()) == [0, 1]
+    try:
+        assert len(workers) == 2 and all(_alive(pid) for pid in workers)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 15
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in workers)
+        assert sorted(int(line.split()[0]) for line in started.read_text().splitlines()) == [0, 1]
+    finally:  # a failure leaves no orphan behind
+        parent.kill()
+        for pid in filter(_alive, workers):
+            os.kill(pid, signal.SIGKILL)

@@ -181,11 +181,12 @@ def _furthest_state(root: Path, rid: str) -> str | None:
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) training robots that the zoo lacks, then those it
-    holds below the gate with a second chance to come, each in plan order (a new robot's first hour
-    passes the gate more often than a failed one's further 1.5 hours): train the missing ones and take
-    the below-gate ones on to `expert_extend_to` iterations, side by side in one pool, then give the
-    newly trained ones below the gate their second chance. Each is added to the zoo as it finishes, an
-    extended one in place of its first entry (a stop after any expert leaves a usable zoo)."""
+    holds below the gate with a second chance to come, each in plan order (a first pass lengthens the
+    prefix of the plan that the curve can use; a second chance costs 1.5x as much, for a robot that
+    failed once): train the missing ones and take the below-gate ones on to `expert_extend_to`
+    iterations, side by side in one pool, then give the newly trained ones below the gate their
+    second chance. Each is added to the zoo as it finishes, an extended one in place of its first
+    entry (a stop after any expert leaves a usable zoo)."""
     robots = plan.robot_ids(plan.train)
     pending = [r for r in robots if not _in_zoo(root, r)] + [r for r in robots if _extendable(plan, root, r)]
     todo = pending if max_experts is None else pending[:max_experts]
