@@ -51,26 +51,27 @@ import os, signal, sys, time
 from genbot.resources import StageResources
 from genbot.tasks import run_tasks
 
-def saves_and_returns_on_sigterm(i):
-    # as an expert does: SIGTERM means save and return, so the worker itself lives on
+def saves_and_stops_on_sigterm(i):
+    # as an expert does: SIGTERM means save, then KeyboardInterrupt; the worker itself lives on
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     with open(sys.argv[1], "a") as f:
         f.write(f"{i} {os.getpid()}\\n")
     while not stop:
         time.sleep(0.05)
-    return {}
+    raise KeyboardInterrupt
 
 if __name__ == "__main__":
-    run_tasks(saves_and_returns_on_sigterm, [0, 1, 2, 3], StageResources(workers=2), label=lambda i: {"job": i})
+    run_tasks(saves_and_stops_on_sigterm, [0, 1, 2, 3], StageResources(workers=2), label=lambda i: {"job": i})
 """
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_pool_workers_of_a_killed_parent_take_no_queued_job(tmp_path):
     """Two workers, four jobs (the pool queues the third already): the parent is killed while the
-    first two run; their tasks return on the SIGTERM that follows, and the workers then exit without
-    starting jobs 2 and 3 (a stopped `study` once trained two orphan experts this way)."""
+    first two run; their tasks stop on the SIGTERM that follows (save, then KeyboardInterrupt, as an
+    expert does), and the workers then exit without starting jobs 2 and 3 (a stopped `study` once
+    trained two orphan experts this way)."""
     script, started = tmp_path / "parent.py", tmp_path / "started.txt"
     script.write_text(STOPPED_PARENT)
     parent = subprocess.Popen([sys.executable, str(script), str(started)])

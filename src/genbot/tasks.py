@@ -76,11 +76,12 @@ def pooled(fn: Callable[[Job], Row], job: Job) -> Row:
     """`guarded(fn, job)` in a local pool process whose parent still lives. A task that takes the
     SIGTERM its parent's death sends as "save and return" (an expert does) leaves its worker alive,
     and the worker would go on to the jobs already queued for it, or wait for more forever: with no
-    parent, before a job or after one, it exits instead."""
+    parent, before a job or after one (a stopped expert ends in KeyboardInterrupt), it exits instead."""
     _exit_if_orphaned()
-    row = guarded(fn, job)
-    _exit_if_orphaned()
-    return row
+    try:
+        return guarded(fn, job)
+    finally:
+        _exit_if_orphaned()
 
 
 def _exit_if_orphaned() -> None:
