@@ -79,9 +79,10 @@ def _train(
     robots = open_robots(files)
     train_slices = make_slices(robots, "train", cfg.slice_steps, cfg.slice_envs, cfg.val_steps, cfg.env_fraction)[rank::world]
     val_slices = make_slices(robots, "val", cfg.slice_steps, cfg.slice_envs, cfg.val_steps)
-    if cfg.loader_batch() % world:
-        raise GenbotError(f"distill: a batch of {cfg.loader_batch()} samples does not split evenly over {world} processes")
-    train = SliceLoader(robots, train_slices, cfg.mode, cfg.loader_batch() // world, cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
+    batch_size = cfg.loader_batch()
+    if batch_size % world:
+        raise GenbotError(f"distill: a batch of {batch_size} samples does not split evenly over {world} processes")
+    train = SliceLoader(robots, train_slices, cfg.mode, batch_size // world, cfg.buffer_slices, cfg.repeat, cfg.seed + rank)
     # Validation always per robot (so losses are per robot) and in a fixed order.
     val = SliceLoader(robots, val_slices, "per-robot", 256, cfg.buffer_slices, 1, 0, shuffle=False)
     model = URMA(cfg.model).to(device)
@@ -145,9 +146,9 @@ def _train(
         train_seconds = time.perf_counter() - t0
         per_robot = evaluate_loss(model, val, device)
         val_loss = sum(per_robot.values()) / max(1, len(per_robot))
-        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world, "updates": len(losses),
-               "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds, "lr": scheduler.get_last_lr()[0],
-               "threads": torch.get_num_threads()}
+        row = {"epoch": epoch, "train_loss": sum(losses) / max(1, len(losses)), "val_loss": val_loss, "samples": samples * world,
+               "updates": len(losses), "train_seconds": train_seconds, "samples_per_second": samples * world / train_seconds,
+               "lr": scheduler.get_last_lr()[0], "threads": torch.get_num_threads()}
         history.append(row)
         if rank == 0:
             for k in ("train_loss", "val_loss", "samples_per_second", "lr"):
