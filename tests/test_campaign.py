@@ -107,6 +107,30 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
     assert set(rows) == {1, 3}
 
 
+def test_only_the_largest_counts_c2_students_keep_their_onnx(tmp_path):
+    """A count's students were the largest once and got ONNX; a larger count takes it from them (and
+    from the C8 control), and every entry still verifies."""
+    import torch
+
+    from genbot.io import atomic_torch_save
+    from genbot.policy.config import URMA_PRESETS
+    from genbot.policy.urma import URMA
+    from genbot.study.campaign import drop_stale_onnx
+    from genbot.zoo import store
+
+    model = URMA(URMA_PRESETS["tiny"])
+    atomic_torch_save(tmp_path / "run/best.pt", {"model": model.state_dict(), "model_config": URMA_PRESETS["tiny"].to_dict(),
+                                                  "robots": ["quadruped/11"], "epoch": 0, "val_loss": 1.0})
+    students = [CurveStudent("C2", 1, 0, ("quadruped/0011",)), CurveStudent("C2", 2, 0, ("quadruped/0011", "quadruped/0179")),
+                CurveStudent("C8", 2, 0, ("quadruped/0011", "quadruped/0179"), 0.5)]
+    kept = {s.name: store.add_student(tmp_path / "run", f"mini/{s.name}", tmp_path / "zoo") for s in students}
+    drop_stale_onnx(students, kept, 2, tmp_path / "zoo")
+    onnx = {name: (tmp_path / "zoo/student/mini" / name / store.ONNX_FILE).is_file() for name in kept}
+    assert onnx == {"n01-s0": False, "n02-s0": True, "data-n02": False}
+    assert {name: store.ONNX_FILE in store.get(entry.id, tmp_path / "zoo").data["files"] for name, entry in kept.items()} == onnx
+    assert [problem for _, problem in store.verify(tmp_path / "zoo")] == ["ok"] * 3
+
+
 @pytest.mark.slow
 def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps({**MINI, "resources": {"distill": {"workers": 2}}}))

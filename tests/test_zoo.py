@@ -54,7 +54,7 @@ def test_an_expert_entry_records_its_run_and_acts_as_its_checkpoint(zoo):
     root, run, expert, _ = zoo
     assert [e.id for e in entries(root)] == ["expert/quadruped/0008", "student/quadruped-1"]
     data = get("zoo:expert/quadruped/0008", root).data
-    assert data["robot"] == "quadruped/8" and data["preset"] == "cpu" and data["iterations"] == 3
+    assert data["robot"] == "quadruped/0008" and data["preset"] == "cpu" and data["iterations"] == 3
     assert data["env_steps"] == 3 * 16 * 8 and data["seed"] == 42 and data["machine"] and data["commit"]
     protocol = data["evaluation"]["protocol"]
     assert protocol == {"curriculum": 1.0, "max_steps": 1000, "envs": 8, "seed": 1, "return": "until the first fall"}

@@ -202,7 +202,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         second_chance = plan.expert_extend_to is not None and read_json(run / "metrics.json")["iterations"] < plan.expert_extend_to
         entry = store.add_expert(run, root, envs=plan.expert_eval_envs, replace=True, training_state=second_chance)
         if second_chance and expert_return(entry) >= plan.gate:
-            entry = store.drop_training_state(entry.id, root)
+            entry = store.drop_file(entry.id, store.STATE_FILE, root)
         store.remove(store.unfinished_id(row["robot"]), root)  # its stopped run, if one was kept, is done
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
@@ -322,6 +322,14 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
                      "data_fraction": student.data_fraction}
             yield student, store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
                                              replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
+
+
+def drop_stale_onnx(students: Sequence[CurveStudent], kept: Mapping[str, store.Entry], largest: int, root: Path) -> None:
+    """Only the C2 students at the `largest` count keep ONNX: they are the study's result and the
+    ones deployed, and each earlier largest count's 2 MB exports would crowd the zoo's budget."""
+    for student in students:
+        if student.name in kept and not (student.curve == "C2" and student.count == largest):
+            store.drop_file(kept[student.name].id, store.ONNX_FILE, root)
 
 
 CLIP_STEPS = 160  # 3.2 s of control, every 4th step kept: a 40-frame GIF of about half a megabyte
@@ -449,6 +457,8 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
         test = entry.data["evaluation"]["test"]
         log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
         kept[student.name] = entry
+    if todo:
+        drop_stale_onnx(students, kept, largest, students_at)
     entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]
     if missing:

@@ -205,7 +205,7 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
         raise GenbotError(f"run {run}: not a finished expert run (needs metrics.json and latest.pt)")
     config = read_json(run / "config.json", "run config")
     metrics = read_json(run / "metrics.json", "run metrics")
-    robot = str(config["robot"])
+    robot = str(RobotId.parse(config["robot"]))  # one spelling in every manifest, however the run was named
     entry_id = expert_id(robot)
     folder, torch_dtype = _target(root, entry_id, dtype, replace)
     progress = read_jsonl(run / "progress.jsonl")
@@ -270,7 +270,7 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     config = read_json(run / "config.json", "run config")
     if training_complete(run, int(config["iterations"])):
         raise GenbotError(f"run {run}: finished all {config['iterations']} iterations; store it with genbot zoo add-expert")
-    robot = str(config["robot"])
+    robot = str(RobotId.parse(config["robot"]))
     entry_id = unfinished_id(robot)
     state = load_checkpoint(run / LATEST)
     done = int(state["iter"]) + 1
@@ -303,13 +303,15 @@ def remove(entry_id: str, root: Path | None = None) -> bool:
     return True
 
 
-def drop_training_state(entry_id: str, root: Path | None = None) -> Entry:
-    """The entry without its training state (an expert that passed the gate trains no further)."""
+def drop_file(entry_id: str, name: str, root: Path | None = None) -> Entry:
+    """The entry without its file `name`, if it has one: an expert that passed the gate trains no
+    further (STATE_FILE), and a study's student below its largest count is not deployed (ONNX_FILE,
+    a third of a student's bytes)."""
     entry = get(entry_id, root)
-    if STATE_FILE in entry.data["files"]:
-        data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != STATE_FILE}}
+    if name in entry.data["files"]:
+        data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != name}}
         atomic_write_json(entry.folder / ENTRY, data)
-        (entry.folder / STATE_FILE).unlink()
+        (entry.folder / name).unlink()
     return get(entry_id, root)
 
 
