@@ -19,16 +19,19 @@ if int(sys.argv[2]):
     torch.set_num_threads(int(sys.argv[2]))
 rows = []
 with tempfile.TemporaryDirectory() as tmp:
-    train_expert(import_robot("quadruped/8"), Path(tmp), expert_config("cpu", save_interval=10**6), iterations=int(sys.argv[1]),
+    train_expert(import_robot("quadruped/8"), Path(tmp), expert_config("cpu", save_interval=10**6, **json.loads(sys.argv[3])),
+                 iterations=int(sys.argv[1]),
                  on_iteration=rows.append)
 rows = rows[2:]
 print(json.dumps({k: statistics.median(r[f"/perf/{k}_s"] for r in rows) for k in ("collect", "update")}))
 """
 
 
-def start(iterations: int, env: dict[str, str], threads: int = 0) -> subprocess.Popen:
-    """The training, started; `threads` 0 leaves torch's default. `result` reads its medians."""
-    return subprocess.Popen([sys.executable, "-c", CHILD, str(iterations), str(threads)], env=env, stdout=subprocess.PIPE, text=True)
+def start(iterations: int, env: dict[str, str], threads: int = 0, **overrides) -> subprocess.Popen:
+    """The training, started; `threads` 0 leaves torch's default; `overrides` go over the preset's
+    fields (`mixed_precision=False`). `result` reads its medians."""
+    return subprocess.Popen([sys.executable, "-c", CHILD, str(iterations), str(threads), json.dumps(overrides)], env=env,
+                            stdout=subprocess.PIPE, text=True)
 
 
 def result(proc: subprocess.Popen) -> dict[str, float]:

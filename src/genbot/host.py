@@ -14,19 +14,34 @@ from pathlib import Path
 from genbot.errors import GenbotError
 
 
+def bf16_isa() -> str | None:
+    """How this CPU multiplies bfloat16 matrices natively: "AMX" tiles (Sapphire Rapids and later)
+    or "AVX512-BF16" dot products (Cooper Lake, Zen 4 and 5); None where oneDNN emulates bf16,
+    slower than float32 (a 2048^3 product at 0.3-35 GFLOP/s against 150-168 in float32 on Zen 3
+    and Skylake). On a Zen 5 core, update-shaped bf16 products ran 4.7x its float32 rate
+    (benchmarks/precision.py)."""
+    import torch
+
+    if torch.cpu._is_amx_tile_supported():
+        return "AMX"
+    if torch.cpu._is_avx512_bf16_supported():
+        return "AVX512-BF16"
+    return None
+
+
 def native_bf16(device: str) -> bool:
-    """Whether `device` multiplies bfloat16 matrices natively (CPU AMX tiles, or a CUDA GPU with bf16);
-    elsewhere bf16 autocast is emulated and slower than float32."""
+    """Whether `device` multiplies bfloat16 matrices natively (`bf16_isa` on a CPU, or a CUDA GPU with
+    bf16); elsewhere bf16 autocast is emulated and slower than float32."""
     import torch
 
     if torch.device(device).type == "cuda":
         return torch.cuda.is_bf16_supported()
-    return bool(torch.cpu._is_amx_tile_supported())
+    return bf16_isa() is not None
 
 
 def machine_line() -> str:
     """The CPU a measurement comes from, as zoo entries and benchmarks record it: training speed
-    scales with it (an AMX CPU runs the bf16 update natively)."""
+    scales with it (a CPU with native bf16 runs the preset's update in bf16)."""
     import torch
 
     try:
@@ -35,7 +50,7 @@ def machine_line() -> str:
         model = f"{info['model name']} (family {info['cpu family']}, model {info['model']})"  # a VM may hide the name
     except (OSError, KeyError):
         model = platform.processor() or platform.machine()
-    return f"{model}, {os.cpu_count()} cores, native bf16 (AMX) {'yes' if native_bf16('cpu') else 'no'}, torch {torch.__version__}"
+    return f"{model}, {os.cpu_count()} cores, native bf16 {bf16_isa() or 'no'}, torch {torch.__version__}"
 
 
 def project_commit() -> str:

@@ -183,7 +183,8 @@ def train_expert(
         out / "config.json",
         {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
          "env": asdict(env_cfg), "iterations": total,
-         "backend": backend, "device": device, "machine": machine_line(), "commit": project_commit()},
+         "backend": backend, "device": device, "precision": "bf16" if cfg.uses_mixed_precision(device) else "float32",
+         "machine": machine_line(), "commit": project_commit()},
     )
     writer = SummaryWriter(str(out / "tb"), purge_step=start)
     alg = runner.alg
