@@ -93,6 +93,7 @@ def test_bf16_update_only_where_native_and_recorded(robot, run, tmp_path):
         assert algorithm(out / "latest.pt")["use_mixed_precision"] is precision
         weights = [w for k, w in state["actor_state_dict"].items() if k.startswith("mlp.")]
         assert weights and all(w.dtype == torch.float32 and torch.isfinite(w).all() for w in weights)
+        assert json.loads((out / "config.json").read_text())["precision"] == ("bf16" if precision else "float32")
 
 
 def test_bf16_rollout_and_update_see_the_same_policy(robot):
