@@ -181,6 +181,9 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert "## Knee counts shown in training" in report and "(1 knee) against one whose count none has" in report
     # what it cost: every expert's training and every student's distillation, as their entries record it
     assert "the 2 experts trained for" in report and "4 of the 4 students distilled for" in report
+    from genbot.host import native_bf16
+
+    assert f"| 2 | {'bf16' if native_bf16('cpu') else 'float32'} |" in report  # each expert's iterations and precision
     assert all(s["distill_hours"] > 0 for s in summary["students"]) and all(e["train_hours"] > 0 for e in summary["experts"])
     assert {g["trait"] for g in summary["by_trait"]} == {"knees", "knee limit"}
     clips = summary["clips"]

@@ -93,7 +93,10 @@ def test_bf16_update_only_where_native_and_recorded(robot, run, tmp_path):
         assert algorithm(out / "latest.pt")["use_mixed_precision"] is precision
         weights = [w for k, w in state["actor_state_dict"].items() if k.startswith("mlp.")]
         assert weights and all(w.dtype == torch.float32 and torch.isfinite(w).all() for w in weights)
-        assert json.loads((out / "config.json").read_text())["precision"] == ("bf16" if precision else "float32")
+        assert json.loads((out / "config.json").read_text())["precision"] == {"0": "bf16" if precision else "float32"}
+    # resumed in the other precision: both stretches recorded
+    train_expert(robot, tmp_path / "True", expert_config("cpu", **TINY, mixed_precision=False), iterations=3, resume=True)
+    assert json.loads((tmp_path / "True" / "config.json").read_text())["precision"] == {"0": "bf16", "2": "float32"}
 
 
 def test_bf16_rollout_and_update_see_the_same_policy(robot):

@@ -90,6 +90,19 @@ def rollout(alg, env: LocomotionEnv, obs, cfg: ExpertConfig, device: str) -> tup
     return obs, logs
 
 
+def precision_segments(out: Path, start: int, bf16: bool) -> dict[str, str]:
+    """The precision each stretch of a run trained in, keyed by its first iteration ({"0": "float32",
+    "1000": "bf16"}): `--precision auto` resolves per host, so a run resumed elsewhere may change it.
+    Stretches before `start` come from the run's earlier config.json; a run from before this record
+    (2026-12-22) has no entry for its first stretch."""
+    previous = read_json(out / "config.json").get("precision") if start and (out / "config.json").is_file() else None
+    segments = {k: v for k, v in (previous or {}).items() if int(k) < start}
+    here = "bf16" if bf16 else "float32"
+    if not segments or list(segments.values())[-1] != here:
+        segments[str(start)] = here
+    return segments
+
+
 def save_checkpoint(path: Path, runner, env: LocomotionEnv, iteration: int, extra: dict[str, Any]) -> None:
     state = runner.alg.save()
     state.update(iter=iteration, curriculum=env.curriculum.cpu(), infos=extra)
@@ -183,7 +196,7 @@ def train_expert(
         out / "config.json",
         {"robot": robot_source or desc.name, "robot_class": desc.robot_class, "expert": cfg.to_dict(),
          "env": asdict(env_cfg), "iterations": total,
-         "backend": backend, "device": device, "precision": "bf16" if cfg.uses_mixed_precision(device) else "float32",
+         "backend": backend, "device": device, "precision": precision_segments(out, start, cfg.uses_mixed_precision(device)),
          "machine": machine_line(), "commit": project_commit()},
     )
     writer = SummaryWriter(str(out / "tb"), purge_step=start)

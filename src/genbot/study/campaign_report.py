@@ -96,11 +96,20 @@ def _compute_line(summary: dict[str, Any]) -> str:
     return line + "."
 
 
+def _precision(segments: dict[str, str] | None) -> str:
+    """A run's precision stretches (`experts.train.precision_segments`) in words: "float32, bf16 from 1000"."""
+    if not segments:
+        return "not recorded"
+    first, *rest = segments.items()
+    return ", ".join([first[1] if first[0] == "0" else f"{first[1]} from {first[0]}", *(f"{v} from {k}" for k, v in rest)])
+
+
 def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
     tests = plan.robot_ids(plan.test)
     expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
-                    "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")), "passed": r in passed}
+                    "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
+                    "precision": e.data["config"].get("precision"), "passed": r in passed}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
@@ -343,9 +352,10 @@ def markdown(summary: dict[str, Any]) -> str:
     lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
               f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
     lines += ["", "## Experts (the gate)", "",
-              "| robot | knees | knee limit | geometry | iterations | training h | return | s.e. | fell | in the curve |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_f(e['train_hours'], 1)} | {e['mean_return']:.2f} | "
+              "| robot | knees | knee limit | geometry | iterations | precision | training h | return | s.e. | fell | in the curve |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_precision(e['precision'])} | "
+              f"{_f(e['train_hours'], 1)} | {e['mean_return']:.2f} | "
               f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |"
               for e in summary["experts"]]
     if summary["beyond_prefix"]:
