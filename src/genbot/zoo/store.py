@@ -306,7 +306,7 @@ def remove(entry_id: str, root: Path | None = None) -> bool:
 def drop_file(entry_id: str, name: str, root: Path | None = None) -> Entry:
     """The entry without its file `name`, if it has one: an expert that passed the gate trains no
     further (STATE_FILE), and a study's student below its largest count is not deployed (ONNX_FILE,
-    a third of a student's bytes)."""
+    two thirds of a student's bytes)."""
     entry = get(entry_id, root)
     if name in entry.data["files"]:
         data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != name}}
