@@ -107,6 +107,20 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
     assert set(rows) == {1, 3}
 
 
+def test_first_passes_come_first_then_second_chances_nearest_the_gate(tmp_path):
+    """The zoo holds /11 (5.0) and /179 (19.8) below the gate of 20 after 2 of 4 iterations, /25 done
+    at 4 iterations (3.0, no chance left) and /88 above the gate; /127 and /195 are missing."""
+    from genbot.study.campaign import training_queue
+
+    plan = CountPlan(**{**MINI, "train": [11, 179, 25, 88, 127, 195], "gate": 20, "expert_iterations": 2, "expert_extend_to": 4})
+    for index, ret, iterations in ((11, 5.0, 2), (179, 19.8, 2), (25, 3.0, 4), (88, 25.0, 2)):
+        folder = tmp_path / "expert" / "quadruped" / f"{index:04d}"
+        folder.mkdir(parents=True)
+        (folder / "entry.json").write_text(json.dumps({"kind": "expert", "files": {}, "iterations": iterations,
+                                                       "evaluation": {"mean_return": ret}}))
+    assert training_queue(plan, tmp_path) == ["quadruped/0127", "quadruped/0195", "quadruped/0179", "quadruped/0011"]
+
+
 def test_only_the_largest_counts_c2_students_keep_their_onnx(tmp_path):
     """A count's students were the largest once and got ONNX; a larger count takes it from them (and
     from the C8 control), and every entry still verifies."""

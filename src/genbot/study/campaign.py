@@ -178,17 +178,25 @@ def _furthest_state(root: Path, rid: str) -> str | None:
     return expert if store.has(expert, root) else None
 
 
+def training_queue(plan: CountPlan, root: Path) -> list[str]:
+    """The robots `train_missing` works on, in order: those the zoo lacks, in plan order (a first pass
+    lengthens the prefix of the plan that the curve can use), then those below the gate with a
+    second chance to come, nearest the gate first (a second chance costs 1.5x a first pass, and of
+    the first four, the three that passed had come to 3.84-12.75 at 1,000 iterations, the one that
+    failed to 1.66)."""
+    robots = plan.robot_ids(plan.train)
+    below = [r for r in robots if _extendable(plan, root, r)]
+    return [r for r in robots if not _in_zoo(root, r)] + sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root)))
+
+
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
-    """Work on the next `max_experts` (None: all) training robots that the zoo lacks, then those it
-    holds below the gate with a second chance to come, each in plan order (a first pass lengthens the
-    prefix of the plan that the curve can use; a second chance costs 1.5x as much, for a robot that
-    failed once): train the missing ones and take the below-gate ones on to `expert_extend_to`
-    iterations, side by side in one pool, then give the newly trained ones below the gate their
-    second chance. Each is added to the zoo as it finishes, an extended one in place of its first
-    entry (a stop after any expert leaves a usable zoo)."""
-    robots = plan.robot_ids(plan.train)
-    pending = [r for r in robots if not _in_zoo(root, r)] + [r for r in robots if _extendable(plan, root, r)]
+    """Work on the next `max_experts` (None: all) robots of `training_queue`: train the missing ones
+    and take the below-gate ones on to `expert_extend_to` iterations, side by side in one pool, then
+    give the newly trained ones below the gate their second chance. Each is added to the zoo as it
+    finishes, an extended one in place of its first entry (a stop after any expert leaves a usable
+    zoo)."""
+    pending = training_queue(plan, root)
     todo = pending if max_experts is None else pending[:max_experts]
     if not todo:
         return
