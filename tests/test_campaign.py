@@ -169,10 +169,14 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
     students = {s["student"] for s in summary["students"]}
     assert students == {"student/mini/n01-s0", "student/mini/n01-s1", "student/mini/n02-s0", "student/mini/data-n02"}
-    # students distil two at a time: the capped stop's one in its own process, then two side by side in
-    # a pool, then the last one alone again
-    rows = [json.loads(line) for line in (tmp_path / "work/tasks.jsonl").read_text().splitlines()]
-    assert len({r["pid"] for r in rows if r["stage"] == "distill"}) == 4
+    # students run two at a time: the capped stop's one in its own process, then the other three on a
+    # pool of two, each as soon as a worker is free. The C8 student is queued last; it starts when the
+    # 1-robot n01-s1 is done, before the 2-robot n02-s0 is (a batch of two waited for both).
+    rows = {r["out"].split("/")[-1].rsplit("-", 1)[0]: r for line in (tmp_path / "work/tasks.jsonl").read_text().splitlines()
+            if (r := json.loads(line))["stage"] == "student"}
+    assert set(rows) == {"n01-s0", "n01-s1", "n02-s0", "data-n02"} and len({r["pid"] for r in rows.values()}) == 3
+    assert rows["data-n02"]["started"] < rows["n02-s0"]["started"] + rows["n02-s0"]["seconds"]
+    assert all(r["status"].endswith("evaluations run, the rest kept") for r in rows.values())
     from genbot.study.campaign import robots_of, stored_students  # what a later design keeps: every stored student's robots
 
     kept = robots_of(stored_students(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo"))

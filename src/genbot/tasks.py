@@ -30,9 +30,9 @@ Row = dict[str, Any]
 
 def guarded(fn: Callable[[Job], Row], job: Job) -> Row:
     """`fn(job)`, or a failed row with the exception and a short traceback; either way with the
-    host and process that ran it and its seconds (runs in the worker)."""
+    host and process that ran it, when it started (Unix time) and its seconds (runs in the worker)."""
     start = time.time()
-    where = {"host": socket.gethostname(), "pid": os.getpid()}
+    where = {"host": socket.gethostname(), "pid": os.getpid(), "started": start}
     try:
         row = fn(job)
         return {"seconds": time.time() - start, **row, **where}

@@ -25,7 +25,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -38,7 +38,8 @@ from genbot.io import atomic_write_json, read_json
 from genbot.policy.config import URMA_PRESETS
 from genbot.resources import Resources
 from genbot.study.campaign_report import write_outputs
-from genbot.study.jobs import ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, require_done
+from genbot.study.jobs import (ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, StudentTask, collect_task, evaluate_task, require_done,
+                               student_task)
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
 from genbot.tasks import run_tasks, study_session
@@ -246,15 +247,21 @@ def protocol(plan: CountPlan) -> dict[str, Any]:
     return {"curriculum": 1.0, "max_steps": plan.eval_steps, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
 
 
+def _evaluations(policy: str, robots: list[str], work: StudyLayout, name: str, plan: CountPlan,
+                 resources: Resources) -> list[EvaluateTask]:
+    """One task per robot for `policy` (a checkpoint, or ZERO_ACTION) under the zoo's protocol, each
+    cached at `work.evaluation(name, robot)` as it finishes (a killed evaluation resumes)."""
+    res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
+    return [EvaluateTask(policy, rid, str(work.evaluation(name, rid)), plan.eval_envs, plan.seed + 1, plan.eval_steps, res.backend,
+                         res.device, keep=RECORD) for rid in robots]
+
+
 def _evaluate_all(policy: str, robots: list[str], work: StudyLayout, name: str, plan: CountPlan,
                   resources: Resources) -> dict[str, dict[str, float]]:
-    """One record per robot for `policy` (a checkpoint, or ZERO_ACTION), each cached as it finishes
-    (a killed evaluation resumes)."""
-    res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
-    tasks = [EvaluateTask(policy, rid, str(work.evaluation(name, rid)), plan.eval_envs, plan.seed + 1, plan.eval_steps, res.backend,
-                          res.device, keep=RECORD) for rid in robots]
-    require_done(run_tasks(evaluate_task, tasks, res, lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")),
-                 "evaluations")
+    """One record per robot for `policy`, the robots evaluated side by side."""
+    tasks = _evaluations(policy, robots, work, name, plan, resources)
+    require_done(run_tasks(evaluate_task, tasks, resources.evaluate.resolved(PRESETS[plan.expert_preset].backend),
+                           lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")), "evaluations")
     return {rid: read_json(work.evaluation(name, rid)) for rid in robots}
 
 
@@ -300,36 +307,53 @@ def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry
 
 
 def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path, students_at: Path, work: StudyLayout, largest: int,
-                   resources: Resources) -> Iterator[tuple[CurveStudent, store.Entry]]:
-    """Each student with its entry in `students_at`, as each is stored: demonstrations from the
-    zoo's experts (`root`), offline distillation, evaluation on the test robots and its own. The
-    students distil `resources.distill.workers` at a time, since a distillation runs on one
-    thread (`genbot.cpu_threads`): two `cpu` URMA students side by side made 1.77-1.80x the samples
-    per second of one (benchmarks/side_by_side.py). The C2 student at the `largest` count also gets ONNX."""
+                   resources: Resources, on_stored: Callable[[CurveStudent, store.Entry], None] = lambda s, e: None
+                   ) -> list[tuple[CurveStudent, store.Entry]]:
+    """Each student with its entry in `students_at`, stored (and passed to `on_stored`) as each
+    finishes: demonstrations from the zoo's experts (`root`), then per student one task
+    (`jobs.StudentTask`): offline distillation, evaluation on the test robots and its own. The
+    students run `resources.distill.workers` at a time, each as soon as a worker is free, since a
+    distillation runs on one thread (`genbot.cpu_threads`): two `cpu` URMA students side by side
+    made 1.77-1.80x the samples per second of one (benchmarks/side_by_side.py). The C2 student at
+    the `largest` count also gets ONNX."""
     collect = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
     collect_cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=collect.backend,
                                 device=collect.device)
+    robots = list(dict.fromkeys(rid for student in students for rid in student.robots))
+    tasks = [CollectTask(f"{store.PREFIX}{store.expert_id(rid)}", rid, str(work.demo(rid)), collect_cfg, str(root)) for rid in robots]
+    require_done(run_tasks(collect_task, tasks, collect, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
     distill = resources.distill.resolved()
-    for start in range(0, len(students), distill.workers):
-        batch = students[start : start + distill.workers]
-        robots = list(dict.fromkeys(rid for student in batch for rid in student.robots))
-        tasks = [CollectTask(f"{store.PREFIX}{store.expert_id(rid)}", rid, str(work.demo(rid)), collect_cfg, str(root)) for rid in robots]
-        require_done(run_tasks(collect_task, tasks, collect, lambda t: {"robot": t.robot}, work.task_log("collect")), "collections")
-        jobs = [DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(student.key(plan))),
-                            DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
-                                          buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
-                                          seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model]),
-                            distill.device, distill.nproc) for student in batch]
-        require_done(run_tasks(distill_task, jobs, distill, lambda t: {"out": t.out}, work.task_log("distill")), "students")
-        for student in batch:
-            key = student.key(plan)
-            policy = str(work.student(key) / "best.pt")
-            evaluation = {"protocol": protocol(plan), "test": _evaluate_all(policy, plan.robot_ids(plan.test), work, key, plan, resources),
-                          "train": _evaluate_all(policy, list(student.robots), work, key, plan, resources)}
-            notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
-                     "data_fraction": student.data_fraction}
-            yield student, store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
-                                             replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
+    jobs, by_out = [], {}
+    for student in students:
+        key = student.key(plan)
+        policy = str(work.student(key) / "best.pt")
+        config = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+                               buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                               seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
+        job = DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(key)), config, distill.device, distill.nproc)
+        tests, own = plan.robot_ids(plan.test), list(student.robots)
+        jobs.append(StudentTask(job, tuple(_evaluations(policy, tests + own, work, key, plan, resources))))
+        by_out[job.out] = student, tests, own
+    stored: list[tuple[CurveStudent, store.Entry]] = []
+    log = work.task_log("student")
+
+    def finished(row: dict[str, Any]) -> None:
+        log(row)
+        if row["status"].startswith("failed"):
+            return
+        student, tests, own = by_out[row["out"]]
+        key = student.key(plan)
+        evaluation = {"protocol": protocol(plan), "test": {rid: read_json(work.evaluation(key, rid)) for rid in tests},
+                      "train": {rid: read_json(work.evaluation(key, rid)) for rid in own}}
+        notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
+                 "data_fraction": student.data_fraction}
+        entry = store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
+                                  replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
+        stored.append((student, entry))
+        on_stored(student, entry)
+
+    require_done(run_tasks(student_task, jobs, distill, lambda t: {"out": t.distill.out}, finished), "students")
+    return stored
 
 
 def drop_stale_onnx(students: Sequence[CurveStudent], kept: Mapping[str, store.Entry], largest: int, root: Path) -> None:
@@ -459,13 +483,15 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
     kept = {s.name: e for s in students if (e := _trained_as(stored.get(s.name), s)) is not None}
     todo = [] if from_zoo else [s for s in training_order(students) if s.name not in kept][:max_students]
-    for student, entry in train_students(plan, todo, root, students_at, work, largest, resources):
+    def stored_one(student: CurveStudent, entry: store.Entry) -> None:
         for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced
             stale.unlink()
         test = entry.data["evaluation"]["test"]
         log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
         kept[student.name] = entry
+
     if todo:
+        train_students(plan, todo, root, students_at, work, largest, resources, stored_one)
         drop_stale_onnx(students, kept, largest, students_at)
     entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]

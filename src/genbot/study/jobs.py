@@ -1,5 +1,6 @@
 """A study's stages as tasks that `genbot.tasks.run_tasks` can run in this process, on a local pool
-or on a Ray cluster: one collection, one student's distillation, one evaluation each.
+or on a Ray cluster: one collection, one student's distillation, one evaluation each, and one
+student start to finish (its distillation, then its evaluations).
 
 A task names its inputs by path or zoo id (never by a loaded object), so it pickles to any worker,
 and it is idempotent: a complete output is kept, a partial one resumes (a collection's `.partial`
@@ -123,6 +124,24 @@ def evaluate_task(task: EvaluateTask) -> dict[str, Any]:
     summary = result.summary()
     atomic_write_json(out, {**task.record, **{k: v for k, v in summary.items() if not task.keep or k in task.keep}})
     return {"status": "evaluated", "mean_return": result.mean_return}
+
+
+@dataclass(frozen=True)
+class StudentTask:
+    """One student start to finish in one worker: its distillation, then its evaluations (of its
+    `best.pt`). A pool of these never waits for a batch's slowest student, as a distil-then-evaluate
+    barrier per batch did: a C8 student (a fraction of the data) or a resumed one finished early and
+    left its core idle while its partner trained for up to 25 min. The evaluations run where their
+    student trained, on the worker's threads."""
+
+    distill: DistillTask
+    evaluations: tuple[EvaluateTask, ...]
+
+
+def student_task(task: StudentTask) -> dict[str, Any]:
+    status = distill_task(task.distill)["status"]
+    evaluated = sum(evaluate_task(e)["status"] == "evaluated" for e in task.evaluations)
+    return {"status": f"{status}; {evaluated} of {len(task.evaluations)} evaluations run, the rest kept"}
 
 
 def require_done(rows: list[dict[str, Any]], what: str) -> None:
