@@ -19,8 +19,11 @@ streams one epoch through the slice loader with a fixed 8-slice buffer, for the 
 one paper-size per-robot optimizer step spends its time (torch.profiler) instead. `--ddp` times,
 instead, one paper-size per-robot student as the study's DDP task (`genbot.study.jobs`, torchrun,
 2 processes of one thread, each taking half of every batch: the same optimizer steps) against one
-process on one thread (the baseline), alternating over the rounds.
-Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile | --ddp]
+process on one thread (the baseline), alternating over the rounds. `--spin` times, instead, one
+paper-size per-robot epoch through `genbot distill` on one thread of a passive OpenMP pool (the
+default, the baseline) against two threads of a spinning one (`OMP_WAIT_POLICY=ACTIVE`, chosen
+before torch loads, so each in its own process), alternating; with `--busy`, beside a busy process.
+Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile | --ddp | --spin]
 """
 
 from __future__ import annotations
@@ -160,12 +163,35 @@ def compare_ddp(files: list[Path], tmp: Path, rounds: int) -> None:
           f"2 processes / the 8,000 samples/s target: {two / 8000:.2f}x")
 
 
+def compare_spin(files: list[Path], tmp: Path, rounds: int) -> None:
+    """Paper-size per-robot samples/s of `genbot distill`: 1 thread of a passive pool against 2 of a
+    spinning one."""
+    from genbot.io import read_json
+
+    setups = (("1 thread, passive pool", "PASSIVE", 1), ("2 threads, spinning pool", "ACTIVE", 2))
+    rates: dict[str, list[float]] = {label: [] for label, _, _ in setups}
+    for r in range(rounds):
+        for label, policy, threads in setups:
+            out = tmp / f"spin_{policy}_{r}"
+            cmd = [sys.executable, "-m", "genbot.cli", "distill", "--data", str(files[0].parent), "--out", str(out), "--mode", "per-robot",
+                   "--epochs", "1", "--buffer-slices", "8", "--repeat", "1", "--threads", str(threads)]
+            subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "OMP_WAIT_POLICY": policy})
+            (row,) = read_json(out / "metrics.json")["history"]
+            rates[label].append(row["samples_per_second"])
+            print(f"paper URMA per-robot, {label:24s} round {r + 1}: {rates[label][-1]:8.0f} samples/s", flush=True)
+    med = {label: statistics.median(v) for label, v in rates.items()}
+    (one, base), (two, spin) = med.items()
+    print(f"paper URMA per-robot medians: {one} {base:.0f}, {two} {spin:.0f} samples/s; spinning / passive: {spin / base:.2f}x; "
+          f"against the 8,000 samples/s target: {base / 8000:.2f}x and {spin / 8000:.2f}x", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=2, help="rounds of both modes per model size (default: 2)")
     parser.add_argument("--busy", action="store_true", help="run the throughput rounds beside one busy process")
     parser.add_argument("--profile", action="store_true", help="profile one paper-size per-robot step instead")
     parser.add_argument("--ddp", action="store_true", help="time one student on 2 DDP processes against 1 process instead")
+    parser.add_argument("--spin", action="store_true", help="time 1 passive thread against 2 spinning ones instead (paper size, per-robot)")
     parser.add_argument("--stream", nargs="+", metavar="FILE", help=argparse.SUPPRESS)  # the RSS probe's own subprocess
     args = parser.parse_args()
     if args.stream:
@@ -189,6 +215,10 @@ def main() -> None:
         base = write_files(tmp / "x1", 1)
         if args.ddp:
             compare_ddp(base, tmp, args.rounds)
+            return
+        if args.spin:
+            with busy_process(args.busy):
+                compare_spin(base, tmp, args.rounds)
             return
         big = write_files(tmp / "x4", 4)
         per_robot_rate = {}
