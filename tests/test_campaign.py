@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from genbot.study.campaign import CurveStudent, design, draw_subsets, training_order
-from genbot.study.campaign_report import bootstrap, by_trait, shown_knees, verdict
+from genbot.study.campaign_report import bootstrap, by_trait, gate_by_knees, shown_knees, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
 from conftest import ROBOTS
@@ -90,6 +90,15 @@ def test_test_returns_are_grouped_by_trait_beside_the_pool_that_shares_it():
     assert groups[("knees", 2)]["passed_experts"] == 0 and groups[("knees", 2)]["n3"] == 2.0  # a knee count the pool never shows
     assert groups[("knee limit", "limited")]["test_robots"] == 2 and groups[("knee limit", "limited")]["passed_experts"] == 1
     assert set(groups) == {("knees", 1), ("knees", 2), ("knee limit", "none"), ("knee limit", "limited")}
+
+
+def test_the_gate_is_read_by_knee_count_and_by_the_curriculum_training_reached():
+    experts = [{"knees": 1, "passed": True, "final_curriculum": 0.95}, {"knees": 3, "passed": True, "final_curriculum": 0.98},
+               {"knees": 3, "passed": False, "final_curriculum": 0.29}, {"knees": 3, "passed": False, "final_curriculum": 0.68},
+               {"knees": 1, "passed": False, "final_curriculum": None}]  # an entry from before the field: counted, not spanned
+    assert gate_by_knees(experts) == (" Passed of trained by knee count: 1: 1 of 2, 3: 1 of 3. Their training curriculum ended at "
+                                      "c = 0.95-0.98 for those that passed and 0.29-0.68 for those below the gate (it evaluates at c = 1).")
+    assert gate_by_knees(experts[:2]) == " Passed of trained by knee count: 1: 1 of 1, 3: 1 of 1."  # nobody below: no spans
 
 
 def test_knee_counts_shown_in_training_are_compared_within_a_count():
@@ -189,7 +198,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
         assert (tmp_path / "report" / name).stat().st_size > 0
     report = (tmp_path / "report/report.md").read_text()
     assert "Verdict: inconclusive" in report
-    assert "## Reading the result" in report and "Expert quality: 2 of 2 experts passed" in report and "## Test robots by trait" in report
+    assert "## Reading the result" in report and "Expert quality: 2 of 2 experts passed" in report and "1: 1 of 1, 2: 1 of 1." in report and "## Test robots by trait" in report
     assert "Data volume on the same robots: 2 robots with 0.5 of the data each (C8)" in report and "(student/mini/n02-s0)" in report
     # both test robots have one knee: shown to n01-s0 (quadruped/11) and n02-s0, never to n01-s1 (quadruped/179, two knees)
     (knee,) = summary["shown_knees"]

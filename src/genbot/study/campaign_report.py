@@ -109,7 +109,8 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
                     "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
-                    "precision": e.data["config"].get("precision"), "passed": r in passed}
+                    "precision": e.data["config"].get("precision"), "final_curriculum": e.data.get("final_curriculum"),
+                    "passed": r in passed}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
@@ -164,6 +165,24 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     }
 
 
+def _span(values: list[float]) -> str:
+    return f"{min(values):.2f}" if min(values) == max(values) else f"{min(values):.2f}-{max(values):.2f}"
+
+
+def gate_by_knees(experts: list[dict[str, Any]]) -> str:
+    """The gate's passes per knee count, and the curriculum the passed and the failed experts ended
+    training at: the gate evaluates at c = 1, so an expert whose curriculum has not climbed there
+    was never trained on the full randomisation it is judged under."""
+    knees = sorted({e["knees"] for e in experts})
+    line = " Passed of trained by knee count: " + ", ".join(
+        f"{k}: {sum(e['passed'] for e in experts if e['knees'] == k)} of {sum(e['knees'] == k for e in experts)}" for k in knees) + "."
+    ended = {ok: [e["final_curriculum"] for e in experts if e["passed"] is ok and e["final_curriculum"] is not None] for ok in (True, False)}
+    if ended[True] and ended[False]:
+        line += (f" Their training curriculum ended at c = {_span(ended[True])} for those that passed and "
+                 f"{_span(ended[False])} for those below the gate (it evaluates at c = 1).")
+    return line
+
+
 def diagnosis(summary: dict[str, Any]) -> list[str]:
     """What the measurements say about the causes the issue names for an unclear curve: expert
     quality, evaluation noise, test robots that no student walks, data volume on the same robots
@@ -172,12 +191,11 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
         out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
-                   f"the passed experts average {_f(summary['expert_ceiling'])} on their own robots.")
+                   f"the passed experts average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
     spread = [p["seed_std"] for p in points if p["seeds"] > 1]
     steps = [b["mean_return"] - a["mean_return"] for a, b in zip(points, points[1:])]
     if spread and steps:
-        sd = f"{min(spread):.2f}" if min(spread) == max(spread) else f"{min(spread):.2f}-{max(spread):.2f}"
-        out.append(f"Evaluation noise: the sd over seeds is {sd} against steps of "
+        out.append(f"Evaluation noise: the sd over seeds is {_span(spread)} against steps of "
                    f"{', '.join(f'{v:+.2f}' for v in steps)} between successive counts.")
     rows = [r for r in summary["per_robot"] if r.get("best_student") is not None]
     unwalked = [r["robot"] for r in rows if r["best_student"] < UNWALKED]
@@ -352,10 +370,10 @@ def markdown(summary: dict[str, Any]) -> str:
     lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
               f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
     lines += ["", "## Experts (the gate)", "",
-              "| robot | knees | knee limit | geometry | iterations | precision | training h | return | s.e. | fell | in the curve |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| robot | knees | knee limit | geometry | iterations | precision | training h | curriculum reached | return | s.e. | fell | in the curve |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_precision(e['precision'])} | "
-              f"{_f(e['train_hours'], 1)} | {e['mean_return']:.2f} | "
+              f"{_f(e['train_hours'], 1)} | {_f(e['final_curriculum'])} | {e['mean_return']:.2f} | "
               f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |"
               for e in summary["experts"]]
     if summary["beyond_prefix"]:
