@@ -68,6 +68,20 @@ def test_tasks_run_in_order_and_a_failure_is_a_row(workers):
     assert (pids == {os.getpid()}) == (workers == 1)  # one worker runs in this process, a pool elsewhere
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_an_error_in_on_done_is_raised_after_every_job_has_run(workers):
+    seen = []
+
+    def store(row: dict) -> None:
+        seen.append(row["job"])
+        if row["job"] == 4:
+            raise RuntimeError("cannot store 4")
+
+    with pytest.raises(RuntimeError, match="cannot store 4"):
+        run_tasks(half, [4, 6, 8], StageResources(workers=workers), lambda x: {"job": x}, store)
+    assert sorted(seen) == [4, 6, 8]  # the jobs after the failed callback still ran and were handed on
+
+
 def threads_seen(_: int) -> dict:
     import torch
 

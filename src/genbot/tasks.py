@@ -92,12 +92,19 @@ def _exit_if_orphaned() -> None:
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
               on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None) -> list[Row]:
     """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
-    names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here."""
+    names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here.
+    An error in `on_done` (storing a finished result, say) is raised once every job has finished:
+    leaving a pool's block at once would still wait for the queued jobs, silently, and drop their
+    rows, where going on keeps what they compute."""
     rows: list[Row | None] = [None] * len(jobs)
+    errors: list[Exception] = []
 
     def finish(i: int, row: Row) -> None:
         rows[i] = {**label(jobs[i]), **row}
-        on_done(rows[i])
+        try:
+            on_done(rows[i])
+        except Exception as e:
+            errors.append(e)
 
     workers = min(res.workers, len(jobs))
     if res.executor == "ray":
@@ -113,6 +120,8 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
             futures = {pool.submit(pooled, fn, job): i for i, job in enumerate(jobs)}
             for future in as_completed(futures):
                 finish(futures[future], future.result())
+    if errors:
+        raise errors[0]
     return [r for r in rows if r is not None]
 
 

@@ -314,7 +314,9 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
     (`jobs.StudentTask`): offline distillation, evaluation on the test robots and its own. The
     students run `resources.distill.workers` at a time, each as soon as a worker is free, since a
     distillation runs on one thread (`genbot.cpu_threads`): two `cpu` URMA students side by side
-    made 1.77-1.80x the samples per second of one (benchmarks/side_by_side.py). The C2 student at
+    made 1.77-1.80x the samples per second of one (benchmarks/side_by_side.py). A student's
+    evaluations run in its worker, so its task asks for the larger GPU and CPU request of the
+    distill and evaluate stages (under Ray a task sees only the GPUs it asked for). The C2 student at
     the `largest` count also gets ONNX."""
     collect = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
     collect_cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=collect.backend,
@@ -352,7 +354,9 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
         stored.append((student, entry))
         on_stored(student, entry)
 
-    require_done(run_tasks(student_task, jobs, distill, lambda t: {"out": t.distill.out}, finished), "students")
+    evaluate = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)  # a student task runs both, so asks for both
+    pool = replace(distill, gpus=max(distill.gpus, evaluate.gpus), cpus=max(distill.cpus, evaluate.cpus))
+    require_done(run_tasks(student_task, jobs, pool, lambda t: {"out": t.distill.out}, finished), "students")
     return stored
 
 

@@ -110,7 +110,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
                     "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
                     "precision": e.data["config"].get("precision"), "final_curriculum": e.data.get("final_curriculum"),
-                    "passed": r in passed}
+                    "passed": e.data["evaluation"]["mean_return"] >= plan.gate, "in_pool": r in passed}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
@@ -155,8 +155,8 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     traits = [_robot_traits(r) for r in passed]
     return {
         "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
-        "gate": {"threshold": plan.gate, "trained": len(experts), "passed": len(passed),
-                 "pass_rate": len(passed) / len(experts) if experts else None},
+        "gate": {"threshold": plan.gate, "trained": len(experts), "passed": sum(e["passed"] for e in expert_rows),
+                 "pass_rate": sum(e["passed"] for e in expert_rows) / len(experts) if experts else None, "pool": len(passed)},
         "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
         "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
         "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
@@ -191,7 +191,7 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
         out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
-                   f"the passed experts average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
+                   f"the {gate['pool']} in the pool average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
     spread = [p["seed_std"] for p in points if p["seeds"] > 1]
     steps = [b["mean_return"] - a["mean_return"] for a, b in zip(points, points[1:])]
     if spread and steps:
@@ -334,10 +334,11 @@ def _f(value: float | None, digits: int = 2) -> str:
 def markdown(summary: dict[str, Any]) -> str:
     plan, gate, fit = summary["plan"], summary["gate"], summary["fit"]
     causes = diagnosis(summary)
+    pool = "their" if gate["pool"] == gate["passed"] else f"the {gate['pool']} in the pool:"
     lines = [f"# Embodiment scaling, measured: plan `{plan['name']}`", "",
              f"**Verdict: {summary['verdict']}.**", "", "![scaling](scaling.png)", "",
              f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "
-             f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); their mean on their own robots (the ceiling) "
+             f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); {pool} mean on their own robots (the ceiling) "
              f"{_f(summary['expert_ceiling'])}.",
              _compute_line(summary),
              f"- Zero action (nominal pose) on the {len(plan['test'])} test robots: {_f(summary['zero_action'])}.",
@@ -374,7 +375,7 @@ def markdown(summary: dict[str, Any]) -> str:
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_precision(e['precision'])} | "
               f"{_f(e['train_hours'], 1)} | {_f(e['final_curriculum'])} | {e['mean_return']:.2f} | "
-              f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['passed'] else 'no (below the gate)'} |"
+              f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['in_pool'] else 'no (beyond the pool)' if e['passed'] else 'no (below the gate)'} |"
               for e in summary["experts"]]
     if summary["beyond_prefix"]:
         lines += ["", f"In the zoo but after the first missing expert of the plan's order (unused): {', '.join(summary['beyond_prefix'])}."]
