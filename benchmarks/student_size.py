@@ -10,7 +10,10 @@ bootstrap over test robots, and each test robot's pair of returns.
 A size the zoo already holds a plan student of (the same robots in the same order, the plan's
 schedule and protocol, this size's widths, all of the data) is read from its entry, not trained
 again: the study's `n06-s0` is the `cpu` side at its six robots.
-Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--work DIR] [--json F]
+`--epochs E1 E2 ...` compares, instead, the plan's own student at those distillation epoch counts
+(the cosine schedule spans each run's own steps), each against the first: does more training on
+the same robots buy or cost held-out return?
+Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--epochs 1 2 5] [--work DIR] [--json F]
 """
 
 from __future__ import annotations
@@ -34,10 +37,12 @@ from genbot.zoo import store
 
 
 def stored(plan: CountPlan, robots: tuple[str, ...], zoo: Path) -> store.Entry | None:
-    """The zoo's student of `plan` on exactly `robots` with all of their data and `plan.model`'s widths."""
+    """The zoo's student of `plan` on exactly `robots` with all of their data, `plan.model`'s widths
+    and `plan.distill_epochs`."""
     widths = json.loads(json.dumps(URMA_PRESETS[plan.model].to_dict()))  # as an entry stores it: tuples become lists
     for entry in stored_students(plan, zoo).values():
-        if tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0 and entry.data["model_config"] == widths:
+        if (tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0 and entry.data["model_config"] == widths
+                and entry.data["distill"]["epochs"] == plan.distill_epochs):
             return entry
     return None
 
@@ -46,6 +51,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="+", help="training robots with zoo experts, e.g. quadruped/11")
     parser.add_argument("--plan", default="cpu-quadruped")
+    parser.add_argument("--epochs", type=int, nargs="+", help="compare the plan's student at these epoch counts instead of two sizes")
     parser.add_argument("--work", help="work folder (demonstrations, students, evaluations; reused when run again)")
     parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
@@ -59,12 +65,13 @@ def main() -> None:
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
     student = CurveStudent("size", len(robots), 0, robots)
+    variants = ({f"{e} epochs": replace(base, distill_epochs=e) for e in args.epochs} if args.epochs else
+                {f"{size} URMA": replace(base, model=size) for size in ("cpu", "paper")})
     results = {}
-    for size in ("cpu", "paper"):
-        plan = replace(base, model=size)
+    for label, plan in variants.items():
         entry = stored(plan, student.robots, zoo)
         if entry is not None:
-            print(f"{size:5s} URMA: read from the zoo ({entry.id}, distilled on {entry.data['machine']})")
+            print(f"{label}: read from the zoo ({entry.id}, distilled on {entry.data['machine']})")
             cost = entry.data["distill"]
         else:
             layout = StudyLayout(work)
@@ -74,23 +81,27 @@ def main() -> None:
         seconds, rate = cost["train_seconds"], cost["samples"] / cost["train_seconds"]
         test = {r: v["mean_return"] for r, v in entry.data["evaluation"]["test"].items()}
         train = {r: v["mean_return"] for r, v in entry.data["evaluation"]["train"].items()}
-        results[size] = {"test": test, "train": train, "seconds": seconds, "samples_per_second": rate, "entry": entry.id}
+        results[label] = {"test": test, "train": train, "seconds": seconds, "samples_per_second": rate, "entry": entry.id}
         own = float(np.mean(list(experts.values())))
-        print(f"{size:5s} URMA: distillation {seconds:5.0f} s, {results[size]['samples_per_second']:6.0f} samples/s; "
+        print(f"{label}: distillation {seconds:5.0f} s, {results[label]['samples_per_second']:6.0f} samples/s; "
               f"held-out mean {np.mean(list(test.values())):.2f}; own robots {np.mean(list(train.values())):.2f} = "
               f"{np.mean(list(train.values())) / own:.2f}x the experts' {own:.2f}", flush=True)
-    tests = list(results["cpu"]["test"])
-    diff = np.array([results["paper"]["test"][r] - results["cpu"]["test"][r] for r in tests])
+    first, *others = results
+    tests = list(results[first]["test"])
     rng = np.random.default_rng(0)
-    boots = [diff[rng.integers(0, len(diff), len(diff))].mean() for _ in range(10_000)]
-    lo, hi = np.percentile(boots, [2.5, 97.5])
-    print(f"held-out paper - cpu: {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, paired bootstrap over {len(tests)} test robots)")
+    differences = {}
+    for other in others:
+        diff = np.array([results[other]["test"][r] - results[first]["test"][r] for r in tests])
+        boots = [diff[rng.integers(0, len(diff), len(diff))].mean() for _ in range(10_000)]
+        lo, hi = np.percentile(boots, [2.5, 97.5])
+        differences[other] = {"mean": float(diff.mean()), "ci95": [float(lo), float(hi)]}
+        print(f"held-out {other} - {first}: {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, paired bootstrap over "
+              f"{len(tests)} test robots; one subset and seed, so seed-to-seed spread is not in it)")
     for r in tests:
-        print(f"  {r:15s} cpu {results['cpu']['test'][r]:6.2f}  paper {results['paper']['test'][r]:6.2f}")
+        print(f"  {r:15s} " + "  ".join(f"{label} {results[label]['test'][r]:6.2f}" for label in results))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": machine_line(), "experts": experts, "results": results,
-                       "difference": {"mean": float(diff.mean()), "ci95": [float(lo), float(hi)]}}, f, indent=1)
+            json.dump({"machine": machine_line(), "experts": experts, "results": results, "differences": differences}, f, indent=1)
 
 
 if __name__ == "__main__":
