@@ -4,12 +4,12 @@ evaluations, and a report rebuilt from the zoo alone."""
 import json
 import subprocess
 import sys
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
 
-from genbot.study.campaign import CurveStudent, design, draw_subsets, training_order
+from genbot.study.campaign import CurveStudent, design, distill_config, draw_subsets, schedule_mismatch, training_order
 from genbot.study.campaign_report import bootstrap, by_trait, gate_by_knees, shown_knees, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
@@ -116,6 +116,23 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
     assert set(rows) == {1, 3}
 
 
+def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
+    from types import SimpleNamespace
+
+    plan, student = COUNT_PLANS["cpu-quadruped"], CurveStudent("C2", 1, 0, ("quadruped/0011",))
+    config = json.loads(json.dumps(asdict(distill_config(plan, student))))  # as an entry records it
+    entry = SimpleNamespace(data={"config": config, "collect": {"steps": plan.collect_steps, "envs": plan.collect_envs}})
+    assert schedule_mismatch(entry, plan, student) == []
+    assert schedule_mismatch(entry, replace(plan, distill_epochs=1), student) == ["epochs 5, the plan's 1"]
+    assert schedule_mismatch(entry, replace(plan, collect_steps=300), student) == ["collect steps 600, the plan's 300"]
+    assert schedule_mismatch(entry, replace(plan, seed=9), student) == [f"seed {plan.seed}, the plan's 9"]
+    # an entry from before the config was recorded: compared on its epochs, batch mode and widths
+    legacy = SimpleNamespace(data={"distill": {"epochs": 5, "mode": "mixed"}, "model_config": config["model"]})
+    assert schedule_mismatch(legacy, plan, student) == []
+    assert schedule_mismatch(legacy, replace(plan, model="paper", distill_mode="per-robot"), student) == [
+        "mode mixed, the plan's per-robot", "another model"]
+
+
 def test_first_passes_come_first_then_second_chances_nearest_the_gate(tmp_path):
     """The zoo holds /11 (5.0) and /179 (19.8) below the gate of 20 after 2 of 4 iterations, /25 done
     at 4 iterations (3.0, no chance left) and /88 above the gate; /127 and /195 are missing."""
@@ -193,6 +210,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
                     "data-n02": ("quadruped/0011", "quadruped/0179")}
     largest = json.loads((tmp_path / "zoo/student/mini/n02-s0/entry.json").read_text())
     assert "urma.onnx" in largest["files"] and largest["robots"] == ["quadruped/0011", "quadruped/0179"]
+    assert largest["config"]["epochs"] == 1 and largest["config"]["mode"] == "mixed" and largest["collect"] == {"steps": 40, "envs": 16}
     assert "urma.onnx" not in json.loads((tmp_path / "zoo/student/mini/n01-s0/entry.json").read_text())["files"]
     for name in ("points.csv", "scaling.png", "report.md"):
         assert (tmp_path / "report" / name).stat().st_size > 0

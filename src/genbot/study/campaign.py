@@ -23,7 +23,8 @@ the zero-action baseline the zoo keeps at `study/<plan>/baseline.json`.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, replace
+import json
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -306,6 +307,33 @@ def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry
     return entry if same else None
 
 
+def distill_config(plan: CountPlan, student: CurveStudent) -> DistillConfig:
+    """How `plan` distils `student`: what training runs and what a stored student is checked against."""
+    return DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+                         buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                         seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
+
+
+def schedule_mismatch(entry: store.Entry, plan: CountPlan, student: CurveStudent) -> list[str]:
+    """The settings in which a stored student's training differs from what `plan` would run now
+    (as "epochs 5, the plan's 1"); empty where it matches. A curve must not mix schedules, so a
+    change to the plan's distillation retrains its students instead of keeping them silently.
+    Entries stored before the full config was recorded are compared on what they record: the
+    epochs, the batch mode and the URMA widths."""
+    want = json.loads(json.dumps(asdict(distill_config(plan, student))))
+    have = entry.data.get("config")
+    if have is None:
+        have = {"epochs": entry.data.get("distill", {}).get("epochs"), "mode": entry.data.get("distill", {}).get("mode"),
+                "model": entry.data.get("model_config")}
+    differ = [f"{k} {have[k]}, the plan's {want[k]}" if not isinstance(want[k], dict) else f"another {k}"
+              for k in have if k in want and have[k] != want[k]]
+    collect = entry.data.get("collect")
+    if collect is not None:
+        plan_collect = {"steps": plan.collect_steps, "envs": plan.collect_envs}
+        differ += [f"collect {k} {collect.get(k)}, the plan's {v}" for k, v in plan_collect.items() if collect.get(k) != v]
+    return differ
+
+
 def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path, students_at: Path, work: StudyLayout, largest: int,
                    resources: Resources, on_stored: Callable[[CurveStudent, store.Entry], None] = lambda s, e: None
                    ) -> list[tuple[CurveStudent, store.Entry]]:
@@ -329,10 +357,8 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
     for student in students:
         key = student.key(plan)
         policy = str(work.student(key) / "best.pt")
-        config = DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
-                               buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
-                               seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
-        job = DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(key)), config, distill.device, distill.nproc)
+        job = DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(key)), distill_config(plan, student),
+                          distill.device, distill.nproc)
         tests, own = plan.robot_ids(plan.test), list(student.robots)
         jobs.append(StudentTask(job, tuple(_evaluations(policy, tests + own, work, key, plan, resources))))
         by_out[job.out] = student, tests, own
@@ -348,7 +374,7 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
         evaluation = {"protocol": protocol(plan), "test": {rid: read_json(work.evaluation(key, rid)) for rid in tests},
                       "train": {rid: read_json(work.evaluation(key, rid)) for rid in own}}
         notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
-                 "data_fraction": student.data_fraction}
+                 "data_fraction": student.data_fraction, "collect": {"steps": plan.collect_steps, "envs": plan.collect_envs}}
         entry = store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
                                   replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
         stored.append((student, entry))
@@ -485,7 +511,14 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     students = design(plan, passed, robots_of(stored))
     largest = max((s.count for s in students if s.curve == "C2"), default=0)
     log(f"stage 3/4: {len(students)} students" + (" (from the zoo)" if from_zoo else ""))
-    kept = {s.name: e for s in students if (e := _trained_as(stored.get(s.name), s)) is not None}
+    kept = {}
+    for s in students:
+        if (e := _trained_as(stored.get(s.name), s)) is None:
+            continue
+        if differ := schedule_mismatch(e, plan, s):
+            log(f"  {e.id}: distilled with {'; '.join(differ)}: left out" + ("" if from_zoo else ", trained again"))
+            continue
+        kept[s.name] = e
     todo = [] if from_zoo else [s for s in training_order(students) if s.name not in kept][:max_students]
     def stored_one(student: CurveStudent, entry: store.Entry) -> None:
         for stale in (out / "clips").glob(f"{student.name}_*"):  # clips and transfer records of the entry it replaced

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -326,7 +327,7 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
     have one folder level (`cpu-quadruped/n03-s1`)."""
 
     from genbot.policy.export import export_onnx
-    from genbot.policy.student import URMAPolicy, export_urma
+    from genbot.policy.student import URMAPolicy, export_urma, read_checkpoint
 
     root = Path(root or default_root())
     run = Path(run)
@@ -345,7 +346,8 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
             export_onnx(URMAPolicy(tmp / URMA_FILE).model, tmp / ONNX_FILE)
         data = {
             "id": entry_id, "kind": "student", "robots": meta["robots"], "model_config": meta["model_config"],
-            "epoch": meta["epoch"], "val_loss": meta["val_loss"], "distill": {k: v for k, v in metrics.items() if k != "history"},
+            "epoch": meta["epoch"], "val_loss": meta["val_loss"], "config": json.loads(json.dumps(read_checkpoint(best).get("config"))),
+            "distill": {k: v for k, v in metrics.items() if k != "history"},
             "evaluation": evaluation or {}, "machine": _this_machine(), "commit": project_commit(), "dtype": meta["dtype"],
             "files": {f: _file_record(tmp / f) for f in (URMA_FILE, ONNX_FILE) if (tmp / f).is_file()}, "added": _now(),
             **(notes or {}),
