@@ -190,8 +190,9 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     traits the pool lacks."""
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
+        pool = "the passed experts" if gate["pool"] == gate["passed"] else f"the {gate['pool']} in the pool"
         out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
-                   f"the {gate['pool']} in the pool average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
+                   f"{pool} average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
     spread = [p["seed_std"] for p in points if p["seeds"] > 1]
     steps = [b["mean_return"] - a["mean_return"] for a, b in zip(points, points[1:])]
     if spread and steps:
