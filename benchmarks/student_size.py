@@ -29,20 +29,18 @@ import numpy as np
 from genbot.generate.variants import RobotId
 from genbot.host import machine_line
 from genbot.io import read_json
-from genbot.policy.config import URMA_PRESETS
-from genbot.study.campaign import CurveStudent, expert_return, stored_students, train_students
+from genbot.study.campaign import CurveStudent, expert_return, schedule_mismatch, stored_students, train_students
 from genbot.study.layout import StudyLayout
 from genbot.study.plan import COUNT_PLANS, CountPlan
 from genbot.zoo import store
 
 
-def stored(plan: CountPlan, robots: tuple[str, ...], zoo: Path) -> store.Entry | None:
-    """The zoo's student of `plan` on exactly `robots` with all of their data, `plan.model`'s widths
-    and `plan.distill_epochs`."""
-    widths = json.loads(json.dumps(URMA_PRESETS[plan.model].to_dict()))  # as an entry stores it: tuples become lists
+def stored(plan: CountPlan, student: CurveStudent, zoo: Path) -> store.Entry | None:
+    """The zoo's student of `plan` on exactly `student`'s robots with all of their data, distilled as
+    `plan` distils (the campaign's own check, `schedule_mismatch`)."""
     for entry in stored_students(plan, zoo).values():
-        if (tuple(entry.data["robots"]) == robots and entry.data.get("data_fraction") == 1.0 and entry.data["model_config"] == widths
-                and entry.data["distill"]["epochs"] == plan.distill_epochs):
+        if (tuple(entry.data["robots"]) == student.robots and entry.data.get("data_fraction") == 1.0
+                and not schedule_mismatch(entry, plan, student)):
             return entry
     return None
 
@@ -69,7 +67,7 @@ def main() -> None:
                 {f"{size} URMA": replace(base, model=size) for size in ("cpu", "paper")})
     results = {}
     for label, plan in variants.items():
-        entry = stored(plan, student.robots, zoo)
+        entry = stored(plan, student, zoo)
         if entry is not None:
             print(f"{label}: read from the zoo ({entry.id}, distilled on {entry.data['machine']})")
             cost = entry.data["distill"]

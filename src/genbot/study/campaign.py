@@ -37,7 +37,7 @@ from genbot.experts.fanout import run_experts
 from genbot.generate.importer import import_robot
 from genbot.io import atomic_write_json, read_json
 from genbot.policy.config import URMA_PRESETS
-from genbot.resources import Resources
+from genbot.resources import Resources, StageResources
 from genbot.study.campaign_report import write_outputs
 from genbot.study.jobs import (ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, StudentTask, collect_task, evaluate_task, require_done,
                                student_task)
@@ -248,11 +248,15 @@ def protocol(plan: CountPlan) -> dict[str, Any]:
     return {"curriculum": 1.0, "max_steps": plan.eval_steps, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
 
 
+def _evaluate_resources(plan: CountPlan, resources: Resources) -> StageResources:
+    return resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
+
+
 def _evaluations(policy: str, robots: list[str], work: StudyLayout, name: str, plan: CountPlan,
                  resources: Resources) -> list[EvaluateTask]:
     """One task per robot for `policy` (a checkpoint, or ZERO_ACTION) under the zoo's protocol, each
     cached at `work.evaluation(name, robot)` as it finishes (a killed evaluation resumes)."""
-    res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
+    res = _evaluate_resources(plan, resources)
     return [EvaluateTask(policy, rid, str(work.evaluation(name, rid)), plan.eval_envs, plan.seed + 1, plan.eval_steps, res.backend,
                          res.device, keep=RECORD) for rid in robots]
 
@@ -261,7 +265,7 @@ def _evaluate_all(policy: str, robots: list[str], work: StudyLayout, name: str, 
                   resources: Resources) -> dict[str, dict[str, float]]:
     """One record per robot for `policy`, the robots evaluated side by side."""
     tasks = _evaluations(policy, robots, work, name, plan, resources)
-    require_done(run_tasks(evaluate_task, tasks, resources.evaluate.resolved(PRESETS[plan.expert_preset].backend),
+    require_done(run_tasks(evaluate_task, tasks, _evaluate_resources(plan, resources),
                            lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")), "evaluations")
     return {rid: read_json(work.evaluation(name, rid)) for rid in robots}
 
@@ -380,7 +384,7 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
         stored.append((student, entry))
         on_stored(student, entry)
 
-    evaluate = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)  # a student task runs both, so asks for both
+    evaluate = _evaluate_resources(plan, resources)  # a student task runs both stages, so it asks for both
     pool = replace(distill, gpus=max(distill.gpus, evaluate.gpus), cpus=max(distill.cpus, evaluate.cpus))
     require_done(run_tasks(student_task, jobs, pool, lambda t: {"out": t.distill.out}, finished), "students")
     return stored

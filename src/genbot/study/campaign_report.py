@@ -153,10 +153,11 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     zero = float(np.mean([base["test"][t]["mean_return"] for t in tests])) if base else None
     own = [r["own_ratio"] for r in rows if r["curve"] == "C2"]
     traits = [_robot_traits(r) for r in passed]
+    gate_passed = sum(e["passed"] for e in expert_rows)
     return {
         "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
-        "gate": {"threshold": plan.gate, "trained": len(experts), "passed": sum(e["passed"] for e in expert_rows),
-                 "pass_rate": sum(e["passed"] for e in expert_rows) / len(experts) if experts else None, "pool": len(passed)},
+        "gate": {"threshold": plan.gate, "trained": len(experts), "passed": gate_passed,
+                 "pass_rate": gate_passed / len(experts) if experts else None, "pool": len(passed)},
         "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
         "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
         "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
