@@ -39,7 +39,7 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as `genbot` sets it: before torch loads OpenMP
+import genbot  # noqa: E402, F401  (sets OMP_WAIT_POLICY=PASSIVE, as the CLI runs: before torch loads OpenMP)
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402

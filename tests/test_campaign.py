@@ -133,7 +133,7 @@ def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
         "mode mixed, the plan's per-robot", "another model"]
 
 
-def test_first_passes_come_first_then_second_chances_nearest_the_gate(tmp_path):
+def test_second_chances_come_first_nearest_the_gate_then_first_passes(tmp_path):
     """The zoo holds /11 (5.0) and /179 (19.8) below the gate of 20 after 2 of 4 iterations, /25 done
     at 4 iterations (3.0, no chance left) and /88 above the gate; /127 and /195 are missing."""
     from genbot.study.campaign import training_queue
@@ -144,12 +144,12 @@ def test_first_passes_come_first_then_second_chances_nearest_the_gate(tmp_path):
         folder.mkdir(parents=True)
         (folder / "entry.json").write_text(json.dumps({"kind": "expert", "files": {}, "iterations": iterations,
                                                        "evaluation": {"mean_return": ret}}))
-    assert training_queue(plan, tmp_path) == ["quadruped/0127", "quadruped/0195", "quadruped/0179", "quadruped/0011"]
+    assert training_queue(plan, tmp_path) == ["quadruped/0179", "quadruped/0011", "quadruped/0127", "quadruped/0195"]
 
 
-def test_only_the_largest_counts_c2_students_keep_their_onnx(tmp_path):
+def test_only_seed_0_of_the_largest_counts_c2_students_keeps_its_onnx(tmp_path):
     """A count's students were the largest once and got ONNX; a larger count takes it from them (and
-    from the C8 control), and every entry still verifies."""
+    from the C8 control and its other seeds), and every entry still verifies."""
     import torch
 
     from genbot.io import atomic_torch_save
@@ -162,13 +162,13 @@ def test_only_the_largest_counts_c2_students_keep_their_onnx(tmp_path):
     atomic_torch_save(tmp_path / "run/best.pt", {"model": model.state_dict(), "model_config": URMA_PRESETS["tiny"].to_dict(),
                                                   "robots": ["quadruped/11"], "epoch": 0, "val_loss": 1.0})
     students = [CurveStudent("C2", 1, 0, ("quadruped/0011",)), CurveStudent("C2", 2, 0, ("quadruped/0011", "quadruped/0179")),
-                CurveStudent("C8", 2, 0, ("quadruped/0011", "quadruped/0179"), 0.5)]
+                CurveStudent("C2", 2, 1, ("quadruped/0179", "quadruped/0011")), CurveStudent("C8", 2, 0, ("quadruped/0011", "quadruped/0179"), 0.5)]
     kept = {s.name: store.add_student(tmp_path / "run", f"mini/{s.name}", tmp_path / "zoo") for s in students}
     drop_stale_onnx(students, kept, 2, tmp_path / "zoo")
     onnx = {name: (tmp_path / "zoo/student/mini" / name / store.ONNX_FILE).is_file() for name in kept}
-    assert onnx == {"n01-s0": False, "n02-s0": True, "data-n02": False}
+    assert onnx == {"n01-s0": False, "n02-s0": True, "n02-s1": False, "data-n02": False}
     assert {name: store.ONNX_FILE in store.get(entry.id, tmp_path / "zoo").data["files"] for name, entry in kept.items()} == onnx
-    assert [problem for _, problem in store.verify(tmp_path / "zoo")] == ["ok"] * 3
+    assert [problem for _, problem in store.verify(tmp_path / "zoo")] == ["ok"] * 4
 
 
 @pytest.mark.slow
@@ -187,6 +187,13 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert r.returncode == 0, r.stderr
     assert [s["student"] for s in json.loads((tmp_path / "partial/results.json").read_text())["students"]] == ["student/mini/n01-s0"]
     assert "not in the zoo, left out of the report: n01-s1, n02-s0, data-n02" in r.stdout
+    # a stage that fails still leaves the report of what the zoo holds, then says what failed
+    bad = tmp_path / "work/demos/quadruped_0179.h5"
+    bad.write_text("not HDF5")
+    r = genbot("study", "plan.json", *common, "--out", "failed", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.startswith("genbot: error: 1 of 2 collections failed, first quadruped/0179"), r.stderr
+    assert [s["student"] for s in json.loads((tmp_path / "failed/results.json").read_text())["students"]] == ["student/mini/n01-s0"]
+    bad.unlink()
     r = genbot("study", "plan.json", *common, "--out", "report", *transfer, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "report/results.json").read_text())
@@ -256,8 +263,8 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
-    quadruped/179 is missing: one pool takes 179 to 2 (a first pass comes before a second chance)
-    and 11 on to 4, side by side; then 179, below the gate too, gets its own second chance, in
+    quadruped/179 is missing: one pool takes 11 on to 4 (a second chance comes before a first pass)
+    and 179 to 2, side by side; then 179, below the gate too, gets its own second chance, in
     place of its first entry, and no third."""
     from genbot.experts.fanout import run_experts
     from genbot.io import read_json, read_jsonl
@@ -273,7 +280,7 @@ def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     lines: list[str] = []
     run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lines.append)
     assert [line for line in lines if line.startswith("stage 1/4")] == [
-        "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0179 to 2, quadruped/0011 to 4)",
+        "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0011 to 4, quadruped/0179 to 2)",
         "stage 1/4: training 1 expert(s) (cpu, iterations: quadruped/0179 to 4)",
     ]
     assert [store.get(store.expert_id(r), zoo).data["iterations"] for r in ("quadruped/11", "quadruped/179")] == [4, 4]
@@ -388,6 +395,8 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
         train_expert(import_robot("quadruped/11"), run, expert_config("cpu", num_envs=plan.expert_envs, seed=plan.expert_seed, save_interval=2),
                      iterations=6, resume=True, robot_source="quadruped/0011", on_iteration=stop)
     assert store.add_unfinished(run, zoo).data["iterations"] == 4
+    expert = store.get("expert/quadruped/0011", zoo)  # its own state at 2 is superseded: one 5 MB state per robot
+    assert store.STATE_FILE not in expert.data["files"] and not (expert.folder / store.STATE_FILE).exists()
 
     run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lambda m: None)
     metrics = read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")

@@ -66,3 +66,15 @@ def test_a_run_on_a_robot_file_still_finds_its_robot_from_another_folder(tmp_pat
     r = genbot("collect", "../a/run", "--steps", "10", "--envs", "4", "--out", "demo.h5", cwd=tmp_path / "b")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "b/demo.h5").is_file()
+
+
+def test_importing_genbot_makes_openmp_wait_passively_unless_the_user_chose():
+    """Spinning OpenMP pools stall beside a busy process, so any entry point that imports genbot
+    before torch (the CLI, a benchmark, a script) gets a passive pool; a value of the user's wins."""
+    import os
+
+    probe = "import genbot, os; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env).stdout.strip() == "PASSIVE"
+    env["OMP_WAIT_POLICY"] = "ACTIVE"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env).stdout.strip() == "ACTIVE"

@@ -56,6 +56,23 @@ def test_resume_after_a_kill_redoes_nothing_finished(study, tmp_path):
     assert (copy / "students" / "all_1" / "best.pt").is_file()
 
 
+def test_a_cached_evaluation_is_kept_only_under_its_own_protocol(tmp_path):
+    from genbot.study.jobs import PROTOCOL_KEY, ZERO_ACTION, EvaluateTask, evaluate_task, read_evaluation
+
+    out = tmp_path / "eval.json"
+    task = EvaluateTask(ZERO_ACTION, "quadruped/0011", str(out), num_envs=2, seed=3, max_steps=20)
+    assert evaluate_task(task)["status"] == "evaluated"
+    assert evaluate_task(task)["status"] == "skipped (done)"
+    record = read_evaluation(out)
+    assert PROTOCOL_KEY not in record and record["mean_length"] <= 20
+    for other in (replace(task, max_steps=30), replace(task, seed=4), replace(task, num_envs=3)):
+        assert evaluate_task(other)["status"] == "evaluated"  # a stale number is never reused
+        assert json.loads(out.read_text())[PROTOCOL_KEY] == other.protocol()
+    legacy = {k: v for k, v in json.loads(out.read_text()).items() if k != PROTOCOL_KEY}
+    out.write_text(json.dumps(legacy))  # cached before the protocol was written: not trusted
+    assert evaluate_task(replace(task, num_envs=3))["status"] == "evaluated"
+
+
 def test_power_law_fit_recovers_a_known_law():
     x = np.array([10.0, 20.0, 40.0, 80.0])
     a, b = fit_power_law(x, 3.0 * x**0.4)

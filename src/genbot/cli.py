@@ -7,10 +7,6 @@ import json
 import os
 import sys
 
-# OpenMP threads that spin at their barriers stall when another process holds a core: beside one
-# busy process a PPO iteration took 3.8x its idle time with libgomp's default, 1.7x with PASSIVE
-# (benchmarks/contention.py). Set before torch loads its OpenMP runtime; a user's own value wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (play, gallery, a study's clips) on headless machines
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -873,7 +869,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--zoo", type=Path, help="zoo folder the experts and students are read from and added to (default: $GENBOT_ZOO or the repository's zoo/)")
     q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
-    q.add_argument("--max-experts", type=COUNT, help="train at most N missing experts this time (0: none; default: all)")
+    q.add_argument("--max-experts", type=COUNT, help="train at most N experts this time: second chances first, then missing ones (0: none; default: all)")
     q.add_argument("--max-students", type=COUNT,
                    help="train at most N missing students this time, seed 0 of every count first (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")

@@ -1,8 +1,8 @@
 """Torch's CPU threads where the work is many small ops: one thread, not a pool to wake.
 
-The CLI sets OMP_WAIT_POLICY=PASSIVE (a pool that spins stalls beside a busy process,
-benchmarks/contention.py), so every op that goes parallel wakes a sleeping thread first. On a VM
-that wake costs more than a small op itself:
+The package sets OMP_WAIT_POLICY=PASSIVE on import (`genbot/__init__.py`: a pool that spins stalls
+beside a busy process, benchmarks/contention.py), so every op that goes parallel wakes a sleeping
+thread first. On a VM that wake costs more than a small op itself:
 - the env's step (a few hundred ops on [num_envs, ~20] tensors): `read_state` took 3.7-5.2 ms on
   two threads and 1.9 ms on one (quadruped/8, 512 envs);
 - distillation (thousands of ops per update on [512, ~64] tensors): the `cpu` URMA trained at

@@ -2,9 +2,10 @@
 evaluations join it, and the curve is rebuilt from whatever the zoo holds (issue 25).
 
 Stages, each resumable and each skipped where the zoo already has its result:
-1. experts: the first `max_experts` training robots (in plan order) the zoo lacks are trained and
-   added to the zoo with their evaluation under the zoo's protocol (a run kept in the zoo as
-   unfinished, `store.add_unfinished`, goes on from its state instead of from scratch);
+1. experts: the first `max_experts` of `training_queue` (below-gate experts' second chances, then
+   the training robots the zoo lacks, in plan order) are trained and added to the zoo with their
+   evaluation under the zoo's protocol (a run kept in the zoo as unfinished,
+   `store.add_unfinished`, goes on from its state instead of from scratch);
 2. the gate: the curve uses the longest prefix of the plan's training order present in the zoo
    (so a later expert never reshuffles earlier subsets), and of it the experts at or above the gate;
 3. students: per count, `seeds` subsets of the passed experts (disjoint blocks in plan order while
@@ -32,6 +33,7 @@ import numpy as np
 
 from genbot.data.config import CollectConfig
 from genbot.distill.config import DistillConfig
+from genbot.errors import GenbotError
 from genbot.experts.config import PRESETS
 from genbot.experts.fanout import run_experts
 from genbot.generate.importer import import_robot
@@ -39,8 +41,8 @@ from genbot.io import atomic_write_json, read_json
 from genbot.policy.config import URMA_PRESETS
 from genbot.resources import Resources, StageResources
 from genbot.study.campaign_report import write_outputs
-from genbot.study.jobs import (ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, StudentTask, collect_task, evaluate_task, require_done,
-                               student_task)
+from genbot.study.jobs import (ZERO_ACTION, CollectTask, DistillTask, EvaluateTask, StudentTask, collect_task, evaluate_task,
+                               read_evaluation, require_done, student_task)
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
 from genbot.tasks import run_tasks, study_session
@@ -181,14 +183,17 @@ def _furthest_state(root: Path, rid: str) -> str | None:
 
 
 def training_queue(plan: CountPlan, root: Path) -> list[str]:
-    """The robots `train_missing` works on, in order: those the zoo lacks, in plan order (a first pass
-    lengthens the prefix of the plan that the curve can use), then those below the gate with a
-    second chance to come, nearest the gate first (a second chance costs 1.5x a first pass, and of
-    the first four, the three that passed had come to 3.84-12.75 at 1,000 iterations, the one that
-    failed to 1.66)."""
+    """The robots `train_missing` works on, in order: those below the gate with a second chance to
+    come, nearest the gate first, then those the zoo lacks, in plan order. A below-gate expert
+    waits in the zoo with its 5 MB training state, and the zoo must stay under 60 MB: when first
+    passes came first, four such states (20 MB) piled up over stopped sessions. A pass is worth the
+    same to the curve either way (a second chance's robot is already in the plan's trained prefix),
+    and it costs about the same per pass: a second chance costs 1.5x a first pass, those just below
+    the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a first pass of a 3-knee robot
+    passed 1 time in 5."""
     robots = plan.robot_ids(plan.train)
     below = [r for r in robots if _extendable(plan, root, r)]
-    return [r for r in robots if not _in_zoo(root, r)] + sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root)))
+    return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not _in_zoo(root, r)]
 
 
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
@@ -267,7 +272,7 @@ def _evaluate_all(policy: str, robots: list[str], work: StudyLayout, name: str, 
     tasks = _evaluations(policy, robots, work, name, plan, resources)
     require_done(run_tasks(evaluate_task, tasks, _evaluate_resources(plan, resources),
                            lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")), "evaluations")
-    return {rid: read_json(work.evaluation(name, rid)) for rid in robots}
+    return {rid: read_evaluation(work.evaluation(name, rid)) for rid in robots}
 
 
 def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool, resources: Resources) -> dict[str, Any] | None:
@@ -375,12 +380,12 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
             return
         student, tests, own = by_out[row["out"]]
         key = student.key(plan)
-        evaluation = {"protocol": protocol(plan), "test": {rid: read_json(work.evaluation(key, rid)) for rid in tests},
-                      "train": {rid: read_json(work.evaluation(key, rid)) for rid in own}}
+        evaluation = {"protocol": protocol(plan), "test": {rid: read_evaluation(work.evaluation(key, rid)) for rid in tests},
+                      "train": {rid: read_evaluation(work.evaluation(key, rid)) for rid in own}}
         notes = {"study": plan.name, "curve": student.curve, "count": student.count, "subset_seed": student.seed,
                  "data_fraction": student.data_fraction, "collect": {"steps": plan.collect_steps, "envs": plan.collect_envs}}
         entry = store.add_student(work.student(key), f"{plan.name}/{student.name}", students_at, evaluation=evaluation,
-                                  replace=True, notes=notes, onnx=student.curve == "C2" and student.count == largest)
+                                  replace=True, notes=notes, onnx=deployed(student, largest))
         stored.append((student, entry))
         on_stored(student, entry)
 
@@ -390,11 +395,17 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
     return stored
 
 
+def deployed(student: CurveStudent, largest: int) -> bool:
+    """Whether `student` keeps ONNX in the zoo: seed 0 of the C2 students at the `largest` count, the
+    study's result and the one filmed and transferred. Any other student's 2 MB export would crowd
+    the zoo's budget; `genbot export` makes it from the safetensors when it is wanted."""
+    return student.curve == "C2" and student.count == largest and student.seed == 0
+
+
 def drop_stale_onnx(students: Sequence[CurveStudent], kept: Mapping[str, store.Entry], largest: int, root: Path) -> None:
-    """Only the C2 students at the `largest` count keep ONNX: they are the study's result and the
-    ones deployed, and each earlier largest count's 2 MB exports would crowd the zoo's budget."""
+    """ONNX only where `deployed`: an earlier largest count's students and the other seeds drop it."""
     for student in students:
-        if student.name in kept and not (student.curve == "C2" and student.count == largest):
+        if student.name in kept and not deployed(student, largest):
             store.drop_file(kept[student.name].id, store.ONNX_FILE, root)
 
 
@@ -531,13 +542,20 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
         log(f"  {entry.id}: {np.mean([r['mean_return'] for r in test.values()]):.2f} mean on {len(test)} test robots")
         kept[student.name] = entry
 
+    failed = None
     if todo:
-        train_students(plan, todo, root, students_at, work, largest, resources, stored_one)
+        try:
+            train_students(plan, todo, root, students_at, work, largest, resources, stored_one)
+        except GenbotError as e:  # the students that finished are stored: report them, then say what failed
+            failed = e
         drop_stale_onnx(students, kept, largest, students_at)
     entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]
     if missing:
         log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
-    return write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo, resources),
-                         lambda summary: clips(plan, summary, entries, out, transfer_robots, from_zoo))
+    result = write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo, resources),
+                           lambda summary: clips(plan, summary, entries, out, transfer_robots, from_zoo))
+    if failed is not None:
+        raise failed
+    return result

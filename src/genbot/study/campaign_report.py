@@ -184,6 +184,12 @@ def gate_by_knees(experts: list[dict[str, Any]]) -> str:
     return line
 
 
+def _pool_name(gate: dict[str, Any]) -> str | None:
+    """How the report names the experts a curve trains on where they are fewer than the passed ones
+    (a `--max-pool` run), else None."""
+    return None if gate["pool"] == gate["passed"] else f"the {gate['pool']} in the pool"
+
+
 def diagnosis(summary: dict[str, Any]) -> list[str]:
     """What the measurements say about the causes the issue names for an unclear curve: expert
     quality, evaluation noise, test robots that no student walks, data volume on the same robots
@@ -191,7 +197,7 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     traits the pool lacks."""
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
-        pool = "the passed experts" if gate["pool"] == gate["passed"] else f"the {gate['pool']} in the pool"
+        pool = _pool_name(gate) or "the passed experts"
         out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
                    f"{pool} average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
     spread = [p["seed_std"] for p in points if p["seeds"] > 1]
@@ -336,7 +342,7 @@ def _f(value: float | None, digits: int = 2) -> str:
 def markdown(summary: dict[str, Any]) -> str:
     plan, gate, fit = summary["plan"], summary["gate"], summary["fit"]
     causes = diagnosis(summary)
-    pool = "their" if gate["pool"] == gate["passed"] else f"the {gate['pool']} in the pool:"
+    pool = f"{_pool_name(gate)}:" if _pool_name(gate) else "their"
     lines = [f"# Embodiment scaling, measured: plan `{plan['name']}`", "",
              f"**Verdict: {summary['verdict']}.**", "", "![scaling](scaling.png)", "",
              f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "

@@ -26,6 +26,8 @@ from genbot.io import atomic_write_json, read_json
 
 ZERO_ACTION = ""
 """The policy spec of the zero-action (nominal pose) baseline."""
+PROTOCOL_KEY = "protocol"
+"""Where an evaluation's JSON keeps the protocol it ran under (`EvaluateTask.protocol`)."""
 
 
 def _policy(spec: str, device: str, zoo: str | None):
@@ -108,13 +110,25 @@ class EvaluateTask:
     keep: tuple[str, ...] = ()
     """The summary's fields to write (empty: all of them)."""
 
+    def protocol(self) -> dict[str, Any]:
+        """What the numbers depend on besides the policy file (which a caller's path names): it is
+        written with them, and a cached result under another protocol is evaluated again."""
+        return {"num_envs": self.num_envs, "seed": self.seed, "max_steps": self.max_steps, "knee_scale": self.knee_scale}
+
+
+def read_evaluation(path: Path) -> dict[str, Any]:
+    """An evaluation task's record and summary, without the protocol it was cached under."""
+    data = read_json(path, "evaluation")
+    data.pop(PROTOCOL_KEY, None)
+    return data
+
 
 def evaluate_task(task: EvaluateTask) -> dict[str, Any]:
     from genbot.deploy.transfer import restrict_joints
     from genbot.experts.evaluate import evaluate
 
     out = Path(task.out)
-    if out.is_file():
+    if out.is_file() and read_json(out, "evaluation").get(PROTOCOL_KEY) == task.protocol():
         return {"status": "skipped (done)"}
     robot = import_robot(task.robot)
     if task.knee_scale is not None:
@@ -122,7 +136,8 @@ def evaluate_task(task: EvaluateTask) -> dict[str, Any]:
     result = evaluate(_policy(task.policy, task.device, task.zoo), robot, task.robot, num_envs=task.num_envs, backend=task.backend,
                       device=task.device, seed=task.seed, max_steps=task.max_steps)
     summary = result.summary()
-    atomic_write_json(out, {**task.record, **{k: v for k, v in summary.items() if not task.keep or k in task.keep}})
+    atomic_write_json(out, {**task.record, **{k: v for k, v in summary.items() if not task.keep or k in task.keep},
+                            PROTOCOL_KEY: task.protocol()})
     return {"status": "evaluated", "mean_return": result.mean_return}
 
 

@@ -18,10 +18,11 @@ from genbot.experts.config import PRESETS
 from genbot.experts.fanout import run_experts
 from genbot.generate.tables import CLASSES
 from genbot.generate.variants import parse_id
-from genbot.io import atomic_write_json, read_json
+from genbot.io import atomic_write_json
 from genbot.policy.config import URMA_PRESETS
 from genbot.resources import Resources
-from genbot.study.jobs import CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, require_done
+from genbot.study.jobs import (CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, read_evaluation,
+                               require_done)
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import Plan
 from genbot.study.report import write_outputs
@@ -136,6 +137,6 @@ def _stages(plan: Plan, out: Path, resources: Resources, log: Callable[[str], No
     require_done(run_tasks(evaluate_task, tasks, res, lambda t: {"robot": t.robot, "out": t.out}, work.task_log("evaluate")),
                  "evaluations")
     # One evaluation can serve several curves (C1 and C5 share in-class robots): label it here.
-    results = [{**read_json(work.evaluation(job.key)), "curve": job.curve, "num_train_robots": len(job.student.robots),
+    results = [{**read_evaluation(work.evaluation(job.key)), "curve": job.curve, "num_train_robots": len(job.student.robots),
                 "data_fraction": job.student.data_fraction} for job in jobs]
     return write_outputs(results, plan, out)

@@ -260,8 +260,10 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     """Store an expert run that stopped before its last iteration (a stopped session, a killed
     job): its full PPO state and config, no evaluation, as `unfinished/<class>/<index>`. A study on
     any machine continues it (`restore_run`) instead of training the robot again, and drops it when
-    the expert's own entry is added. An interrupted run records no wall time, so its training
-    seconds (collect + update of every iteration) stand for it."""
+    the expert's own entry is added. A below-gate expert's own training state, which this run went
+    on from, is dropped once the run is further along: the study continues from the furthest state
+    only, and two 5 MB states per robot would crowd the zoo's budget. An interrupted run records no
+    wall time, so its training seconds (collect + update of every iteration) stand for it."""
     from genbot.experts.train import LATEST, load_checkpoint, training_complete
     from genbot.zoo import training_state as training_state_file
 
@@ -290,6 +292,9 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
             "files": {STATE_FILE: _file_record(tmp / STATE_FILE)}, "added": _now(),
         }
         atomic_write_json(tmp / ENTRY, data)
+    expert = expert_id(robot)
+    if has(expert, root) and get(expert, root).data["iterations"] < done:
+        drop_file(expert, STATE_FILE, root)
     return _read_entry(root / entry_id, entry_id)
 
 
@@ -306,8 +311,8 @@ def remove(entry_id: str, root: Path | None = None) -> bool:
 
 def drop_file(entry_id: str, name: str, root: Path | None = None) -> Entry:
     """The entry without its file `name`, if it has one: an expert that passed the gate trains no
-    further (STATE_FILE), and a study's student below its largest count is not deployed (ONNX_FILE,
-    two thirds of a student's bytes)."""
+    further (STATE_FILE), nor does one whose later run keeps a further state, and a study's student
+    that is not deployed needs no ONNX (ONNX_FILE, two thirds of a student's bytes)."""
     entry = get(entry_id, root)
     if name in entry.data["files"]:
         data = {**entry.data, "files": {k: v for k, v in entry.data["files"].items() if k != name}}
