@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+import genbot  # noqa: F401  (sets OMP_WAIT_POLICY=PASSIVE, as the CLI runs: before torch loads OpenMP)
 import torch
 
 from genbot.envs.config import RandomizationConfig

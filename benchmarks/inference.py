@@ -13,6 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import genbot  # noqa: F401  (sets OMP_WAIT_POLICY=PASSIVE, as the CLI runs: before torch loads OpenMP)
 import torch
 
 from genbot.generate.importer import import_robot

@@ -10,7 +10,7 @@ import sys
 
 CHILD = r"""
 import json, statistics, sys, tempfile
-import torch
+import torch  # before genbot, whose import sets OMP_WAIT_POLICY=PASSIVE: the parent chooses the policy, or leaves libgomp's default
 from pathlib import Path
 from genbot.experts.config import expert_config
 from genbot.experts.train import train_expert

@@ -394,7 +394,17 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     with pytest.raises(RuntimeError, match="stopped"):
         train_expert(import_robot("quadruped/11"), run, expert_config("cpu", num_envs=plan.expert_envs, seed=plan.expert_seed, save_interval=2),
                      iterations=6, resume=True, robot_source="quadruped/0011", on_iteration=stop)
-    assert store.add_unfinished(run, zoo).data["iterations"] == 4
+    import shutil
+
+    other = tmp_path / "other_seed"  # a run of another seed is no second chance of this expert: its state stays
+    shutil.copytree(run, other)
+    config = json.loads((other / "config.json").read_text())
+    config["expert"]["seed"] += 1
+    (other / "config.json").write_text(json.dumps(config))
+    assert "superseded" not in store.add_unfinished(other, zoo).data
+    assert store.STATE_FILE in store.get("expert/quadruped/0011", zoo).data["files"]
+    unfinished = store.add_unfinished(run, zoo)
+    assert unfinished.data["iterations"] == 4 and unfinished.data["superseded"] == "expert/quadruped/0011/state.safetensors"
     expert = store.get("expert/quadruped/0011", zoo)  # its own state at 2 is superseded: one 5 MB state per robot
     assert store.STATE_FILE not in expert.data["files"] and not (expert.folder / store.STATE_FILE).exists()
 

@@ -593,7 +593,7 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
                            log=console.print, student_root=out / "zoo", max_pool=PIPELINE_ROBOTS)
     if not summary["students"]:
         raise GenbotError(f"--zoo {root}: no expert of the plan's draw at or above the gate {plan.gate:g} "
-                          "(`genbot study cpu-quadruped --max-experts 1` trains one, about an hour on 2 cores)")
+                          "(`genbot study cpu-quadruped --max-experts 1` trains the next one: a first pass is about an hour on 2 cores)")
     student = summary["students"][0]
     entry_folder = out / "zoo" / student["student"]
     policy = _urma(str(entry_folder / "urma.safetensors"))
@@ -676,7 +676,8 @@ def cmd_zoo_add_unfinished(args: argparse.Namespace) -> None:
 
     for run in args.runs:
         e = add_unfinished(run, args.zoo)
-        print(f"{e.id}: {e.data['iterations']} of {e.data['target_iterations']} iterations kept -> {e.folder}")
+        print(f"{e.id}: {e.data['iterations']} of {e.data['target_iterations']} iterations kept -> {e.folder}"
+              + (f" (supersedes {e.data['superseded']}, removed)" if "superseded" in e.data else ""))
 
 
 def cmd_zoo_add_student(args: argparse.Namespace) -> None:

@@ -186,9 +186,9 @@ def training_queue(plan: CountPlan, root: Path) -> list[str]:
     """The robots `train_missing` works on, in order: those below the gate with a second chance to
     come, nearest the gate first, then those the zoo lacks, in plan order. A below-gate expert
     waits in the zoo with its 5 MB training state, and the zoo must stay under 60 MB: when first
-    passes came first, four such states (20 MB) piled up over stopped sessions. A pass is worth the
-    same to the curve either way (a second chance's robot is already in the plan's trained prefix),
-    and it costs about the same per pass: a second chance costs 1.5x a first pass, those just below
+    passes came first, four such states (20 MB) piled up over stopped sessions. A pass adds a robot
+    to the curve's pool either way (a second chance's robot is in the trained prefix unless an
+    earlier robot is missing), and it costs about the same per pass: a second chance costs 1.5x a first pass, those just below
     the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a first pass of a 3-knee robot
     passed 1 time in 5."""
     robots = plan.robot_ids(plan.train)
@@ -232,8 +232,11 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
 
     for r in todo:  # where this machine lacks the run, it goes on from the furthest state the zoo keeps
         source = _furthest_state(root, r)
-        if source and not (work.expert(r) / LATEST).is_file() and store.restore_run(source, work.expert(r), root):
-            log(f"  {source}: training state restored from the zoo")
+        if source and not (work.expert(r) / LATEST).is_file():
+            if store.restore_run(source, work.expert(r), root):
+                log(f"  {source}: training state restored from the zoo")
+            else:
+                log(f"  {source}: keeps no training state; its second chance trains from scratch")
     missing = [r for r in todo if not _in_zoo(root, r)]
     train({r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo})
     if plan.expert_extend_to is not None:
@@ -353,8 +356,8 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
     distillation runs on one thread (`genbot.cpu_threads`): two `cpu` URMA students side by side
     made 1.77-1.80x the samples per second of one (benchmarks/side_by_side.py). A student's
     evaluations run in its worker, so its task asks for the larger GPU and CPU request of the
-    distill and evaluate stages (under Ray a task sees only the GPUs it asked for). The C2 student at
-    the `largest` count also gets ONNX."""
+    distill and evaluate stages (under Ray a task sees only the GPUs it asked for). The `deployed`
+    student also gets ONNX."""
     collect = resources.collect.resolved(PRESETS[plan.expert_preset].backend)
     collect_cfg = CollectConfig(steps=plan.collect_steps, num_envs=plan.collect_envs, seed=plan.seed + 7, backend=collect.backend,
                                 device=collect.device)
@@ -548,6 +551,8 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
             train_students(plan, todo, root, students_at, work, largest, resources, stored_one)
         except GenbotError as e:  # the students that finished are stored: report them, then say what failed
             failed = e
+            log(f"  {e}; the report shows what the zoo holds")
+    if not from_zoo:
         drop_stale_onnx(students, kept, largest, students_at)
     entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]

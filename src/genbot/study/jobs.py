@@ -111,8 +111,10 @@ class EvaluateTask:
     """The summary's fields to write (empty: all of them)."""
 
     def protocol(self) -> dict[str, Any]:
-        """What the numbers depend on besides the policy file (which a caller's path names): it is
-        written with them, and a cached result under another protocol is evaluated again."""
+        """What the measurement is besides the policy file (which a caller's path names): it is
+        written with the numbers, and a cached result under another protocol is evaluated again.
+        The backend and device are not in it: CPU and GPU physics under one protocol measure the
+        same thing."""
         return {"num_envs": self.num_envs, "seed": self.seed, "max_steps": self.max_steps, "knee_scale": self.knee_scale}
 
 

@@ -4,7 +4,7 @@ Layout (one folder per entry; adding an expert is one commit of its folder):
 
     zoo/expert/<class>/<index:04d>/actor.safetensors + entry.json (+ state.safetensors while a
         below-gate expert's training may still go on: `training_state`)
-    zoo/student/<name>/urma.safetensors + urma.onnx + entry.json
+    zoo/student/<name>/urma.safetensors + entry.json (+ urma.onnx for the deployed student)
     zoo/unfinished/<class>/<index:04d>/state.safetensors + entry.json (an expert run stopped before
         its last iteration, continued by the next study on any machine, then removed)
 

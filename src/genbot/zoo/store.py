@@ -260,10 +260,11 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     """Store an expert run that stopped before its last iteration (a stopped session, a killed
     job): its full PPO state and config, no evaluation, as `unfinished/<class>/<index>`. A study on
     any machine continues it (`restore_run`) instead of training the robot again, and drops it when
-    the expert's own entry is added. A below-gate expert's own training state, which this run went
-    on from, is dropped once the run is further along: the study continues from the furthest state
-    only, and two 5 MB states per robot would crowd the zoo's budget. An interrupted run records no
-    wall time, so its training seconds (collect + update of every iteration) stand for it."""
+    the expert's own entry is added. A below-gate expert's own training state is dropped once a run
+    of the same preset and seed (its second chance) is further along: the study continues from the
+    furthest state only, and two 5 MB states per robot would crowd the zoo's budget; `superseded`
+    in the returned entry's data names it. An interrupted run records no wall time, so its training
+    seconds (collect + update of every iteration) stand for it."""
     from genbot.experts.train import LATEST, load_checkpoint, training_complete
     from genbot.zoo import training_state as training_state_file
 
@@ -292,10 +293,13 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
             "files": {STATE_FILE: _file_record(tmp / STATE_FILE)}, "added": _now(),
         }
         atomic_write_json(tmp / ENTRY, data)
-    expert = expert_id(robot)
-    if has(expert, root) and get(expert, root).data["iterations"] < done:
-        drop_file(expert, STATE_FILE, root)
-    return _read_entry(root / entry_id, entry_id)
+    entry = _read_entry(root / entry_id, entry_id)
+    expert = get(expert_id(robot), root) if has(expert_id(robot), root) else None
+    if (expert is not None and STATE_FILE in expert.data["files"] and expert.data["iterations"] < done
+            and (expert.data.get("preset"), expert.data.get("seed")) == (entry.data["preset"], entry.data["seed"])):
+        drop_file(expert.id, STATE_FILE, root)
+        entry.data["superseded"] = f"{expert.id}/{STATE_FILE}"
+    return entry
 
 
 def remove(entry_id: str, root: Path | None = None) -> bool:
