@@ -188,9 +188,9 @@ def training_queue(plan: CountPlan, root: Path) -> list[str]:
     waits in the zoo with its 5 MB training state, and the zoo must stay under 60 MB: when first
     passes came first, four such states (20 MB) piled up over stopped sessions. A pass adds a robot
     to the curve's pool either way (a second chance's robot is in the trained prefix unless an
-    earlier robot is missing), and it costs about the same per pass: a second chance costs 1.5x a first pass, those just below
-    the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a first pass of a 3-knee robot
-    passed 1 time in 5."""
+    earlier robot is missing), and it costs about the same per pass: a second chance costs 1.5x a
+    first pass, those just below the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a
+    first pass of a 3-knee robot passed 1 time in 5."""
     robots = plan.robot_ids(plan.train)
     below = [r for r in robots if _extendable(plan, root, r)]
     return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not _in_zoo(root, r)]
@@ -295,14 +295,14 @@ def baseline(plan: CountPlan, root: Path, work: StudyLayout, from_zoo: bool, res
 
 
 def stored_students(plan: CountPlan, root: Path) -> dict[str, store.Entry]:
-    """The zoo's students for this plan, by name, that were trained on the plan's schedule (epochs,
-    batch mode) and evaluated on every test robot under this plan's protocol."""
+    """The zoo's students for this plan, by name, evaluated on every test robot under this plan's
+    protocol. Whether each was trained on the plan's schedule is `schedule_mismatch`'s to say (a
+    student on another schedule is logged and trained again, and its subset stands)."""
     out: dict[str, store.Entry] = {}
     for path in sorted((root / "student" / plan.name).glob(f"*/{store.ENTRY}")):
         entry = store.get(f"student/{plan.name}/{path.parent.name}", root)
-        evaluation, schedule = entry.data.get("evaluation", {}), entry.data.get("distill", {})
-        if ((schedule.get("epochs"), schedule.get("mode")) == (plan.distill_epochs, plan.distill_mode)
-                and evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {}))):
+        evaluation = entry.data.get("evaluation", {})
+        if evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})):
             out[path.parent.name] = entry
     return out
 
