@@ -9,7 +9,8 @@ from dataclasses import asdict, replace
 import numpy as np
 import pytest
 
-from genbot.study.campaign import CurveStudent, design, distill_config, draw_subsets, schedule_mismatch, training_order
+from genbot.errors import GenbotError
+from genbot.study.campaign import CurveStudent, design, distill_config, draw_subsets, schedule_mismatch, tidy_states, training_order
 from genbot.study.campaign_report import bootstrap, by_trait, gate_by_knees, shown_knees, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
@@ -44,6 +45,8 @@ def test_subsets_are_disjoint_blocks_that_stay_fixed_as_the_zoo_grows():
                                                            "n01-s1", "n03-s1", "n06-s1", "n01-s2", "n03-s2", "n06-s2"]
     a, b = CurveStudent("C2", 1, 0, ("a",)), CurveStudent("C2", 1, 0, ("b",))
     assert a.key(plan) != b.key(plan) and a.key(plan) != a.key(replace(plan, distill_epochs=9))  # robots and schedule
+    assert a.key(plan) != a.key(replace(plan, seed=1)) != a.key(replace(plan, model="paper"))  # the whole distill config
+    assert a.key(plan) == CurveStudent("C2", 1, 0, ("a",)).key(CountPlan(name="x", counts=(1, 3, 6, 12, 24), data_counts=(1, 3, 6)))
 
 
 def test_trained_subsets_stand_when_a_second_chance_passes_and_the_pool_grows():
@@ -149,7 +152,8 @@ def test_second_chances_come_first_nearest_the_gate_then_first_passes(tmp_path):
 
 def test_only_seed_0_of_the_largest_counts_c2_students_keeps_its_onnx(tmp_path):
     """A count's students were the largest once and got ONNX; a larger count takes it from them (and
-    from the C8 control and its other seeds), and every entry still verifies."""
+    from the C8 control and its other seeds) once its seed-0 student is in the zoo, not before, and
+    every entry still verifies."""
     import torch
 
     from genbot.io import atomic_torch_save
@@ -164,7 +168,10 @@ def test_only_seed_0_of_the_largest_counts_c2_students_keeps_its_onnx(tmp_path):
     students = [CurveStudent("C2", 1, 0, ("quadruped/0011",)), CurveStudent("C2", 2, 0, ("quadruped/0011", "quadruped/0179")),
                 CurveStudent("C2", 2, 1, ("quadruped/0179", "quadruped/0011")), CurveStudent("C8", 2, 0, ("quadruped/0011", "quadruped/0179"), 0.5)]
     kept = {s.name: store.add_student(tmp_path / "run", f"mini/{s.name}", tmp_path / "zoo") for s in students}
-    drop_stale_onnx(students, kept, 2, tmp_path / "zoo")
+    drop_stale_onnx(students, {k: e for k, e in kept.items() if k != "n02-s0"}, tmp_path / "zoo")
+    onnx = {name: (tmp_path / "zoo/student/mini" / name / store.ONNX_FILE).is_file() for name in kept}
+    assert onnx == {"n01-s0": True, "n02-s0": True, "n02-s1": False, "data-n02": False}  # n02-s0 to come: n01-s0 keeps it
+    drop_stale_onnx(students, kept, tmp_path / "zoo")
     onnx = {name: (tmp_path / "zoo/student/mini" / name / store.ONNX_FILE).is_file() for name in kept}
     assert onnx == {"n01-s0": False, "n02-s0": True, "n02-s1": False, "data-n02": False}
     assert {name: store.ONNX_FILE in store.get(entry.id, tmp_path / "zoo").data["files"] for name, entry in kept.items()} == onnx
@@ -186,7 +193,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     r = genbot("study", "plan.json", *common, "--max-students", "1", "--out", "partial", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert [s["student"] for s in json.loads((tmp_path / "partial/results.json").read_text())["students"]] == ["student/mini/n01-s0"]
-    assert "not in the zoo, left out of the report: n01-s1, n02-s0, data-n02" in r.stdout
+    assert "not in the zoo on the plan's schedule, left out of the report: n01-s1, n02-s0, data-n02" in r.stdout
     # a stage that fails still leaves the report of what the zoo holds, then says what failed
     bad = tmp_path / "work/demos/quadruped_0179.h5"
     bad.write_text("not HDF5")
@@ -329,6 +336,10 @@ def test_a_below_gate_expert_continues_from_the_zoos_training_state_on_a_fresh_m
     state_file.write_bytes(state_file.read_bytes()[:-8] + b"\0" * 8)
     with pytest.raises(GenbotError, match="does not match its recorded sha256"):
         store.restore_run(again.id, tmp_path / "restored", tmp_path / "zoo2")
+    lines = []  # as if it had passed and a kill came before its state was dropped: the next run drops it
+    tidy_states(replace(plan, gate=0.0), tmp_path / "zoo2", lines.append)
+    assert store.STATE_FILE not in store.get(again.id, tmp_path / "zoo2").data["files"] and not state_file.exists()
+    assert lines == [f"  {again.id}: its training state dropped (no second chance to come)"]
 
 
 def test_a_stopped_expert_run_goes_on_from_the_zoo_on_a_fresh_machine(tmp_path):
@@ -376,7 +387,7 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     from genbot.generate.importer import import_robot
     from genbot.io import read_json
     from genbot.resources import StageResources
-    from genbot.study.campaign import run_campaign
+    from genbot.study.campaign import _furthest_state, run_campaign
     from genbot.zoo import store
 
     plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
@@ -403,12 +414,24 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     (other / "config.json").write_text(json.dumps(config))
     assert "superseded" not in store.add_unfinished(other, zoo).data
     assert store.STATE_FILE in store.get("expert/quadruped/0011", zoo).data["files"]
+    assert _furthest_state(plan, zoo, "quadruped/0011") == "expert/quadruped/0011"  # not another seed's run, though further
     unfinished = store.add_unfinished(run, zoo)
     assert unfinished.data["iterations"] == 4 and unfinished.data["superseded"] == "expert/quadruped/0011/state.safetensors"
     expert = store.get("expert/quadruped/0011", zoo)  # its own state at 2 is superseded: one 5 MB state per robot
     assert store.STATE_FILE not in expert.data["files"] and not (expert.folder / store.STATE_FILE).exists()
+    entry_file = unfinished.folder / store.ENTRY  # as if another machine's run had gone on to 5: this one's 4 is refused
+    data = json.loads(entry_file.read_text())
+    entry_file.write_text(json.dumps({**data, "iterations": 5}))
+    with pytest.raises(GenbotError, match="further along"):
+        store.add_unfinished(run, zoo)
+    entry_file.write_text(json.dumps(data))
+    shutil.copytree(unfinished.folder, tmp_path / "unfinished_copy")
 
     run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lambda m: None)
     metrics = read_json(tmp_path / "work" / "experts" / "quadruped" / "0011" / "metrics.json")
     assert metrics["resumed_at"] == 4 and metrics["iterations"] == 6 and metrics["restored_from"] == "unfinished/quadruped/0011"
     assert store.get("expert/quadruped/0011", zoo).data["iterations"] == 6 and not (zoo / "unfinished").joinpath("quadruped", "0011").exists()
+    shutil.copytree(tmp_path / "unfinished_copy", unfinished.folder)  # what a kill before its removal leaves
+    lines = []
+    tidy_states(plan, zoo, lines.append)
+    assert not unfinished.folder.exists() and lines == ["  unfinished/quadruped/0011: removed (its expert needs no more training from it)"]

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -61,6 +62,9 @@ def test_an_expert_entry_records_its_run_and_acts_as_its_checkpoint(zoo):
     assert data["config"]["expert"]["hidden_dims"] == [32, 32]
     assert set(data["files"]) == {"actor.safetensors"} and len(data["files"]["actor.safetensors"]["sha256"]) == 64
     assert verify(root) == [("expert/quadruped/0008", "ok"), ("student/quadruped-1", "ok")]
+    shutil.copytree(root / "student" / "quadruped-1", root / "student" / ".quadruped-1.old")  # what a killed swap leaves
+    assert [e.id for e in entries(root)] == ["expert/quadruped/0008", "student/quadruped-1"]
+    shutil.rmtree(root / "student" / ".quadruped-1.old")
     env = LocomotionEnv(import_robot("quadruped/8"), EnvConfig(num_envs=4))
     stored, trained = load_policy("zoo:expert/quadruped/0008", root=root), ExpertPolicy(run)
     assert torch.equal(stored.act(env), trained.act(env))  # float32 storage is exact
@@ -78,8 +82,6 @@ def test_float16_storage_rounds_but_keeps_the_policy(zoo, tmp_path):
 
 
 def test_a_corrupted_or_foreign_file_is_refused_with_one_line(zoo, tmp_path):
-    import shutil
-
     root = tmp_path / "zoo"
     shutil.copytree(zoo[0], root)
     weights = root / "expert" / "quadruped" / "0008" / "actor.safetensors"

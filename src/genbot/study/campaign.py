@@ -72,10 +72,11 @@ class CurveStudent:
         return student_name(self.curve, self.count, self.seed)
 
     def key(self, plan: CountPlan) -> str:
-        """The name plus a hash of what it is trained on and how (the plan's distillation schedule): a
-        work folder never mixes two designs."""
-        schedule = (plan.collect_steps, plan.collect_envs, plan.distill_epochs, plan.distill_mode, plan.distill_learning_rate,
-                    plan.distill_buffer_slices, plan.model)
+        """The name plus a hash of what it is trained on and how: the demonstrations' size and the whole
+        `distill_config` (its defaults and the URMA's widths included, what `schedule_mismatch`
+        compares), so a work folder never mixes two designs."""
+        schedule = json.dumps({"collect": [plan.collect_steps, plan.collect_envs], "distill": asdict(distill_config(plan, self))},
+                              sort_keys=True)
         digest = hashlib.sha256(f"{self.robots}|{self.data_fraction:g}|{schedule}".encode()).hexdigest()[:8]
         return f"{self.name}-{digest}"
 
@@ -171,15 +172,15 @@ def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
 
 
-def _furthest_state(root: Path, rid: str) -> str | None:
-    """The zoo entry to continue `rid`'s training from: the unfinished run where one was kept further
-    along than the expert's own entry (or the robot has none yet), else the expert's entry (a
-    below-gate expert's state, kept for its second chance), else None."""
-    expert, unfinished = store.expert_id(rid), store.unfinished_id(rid)
-    if store.has(unfinished, root) and (not store.has(expert, root) or
-                                        store.get(unfinished, root).data["iterations"] > store.get(expert, root).data["iterations"]):
-        return unfinished
-    return expert if store.has(expert, root) else None
+def _furthest_state(plan: CountPlan, root: Path, rid: str) -> str | None:
+    """The zoo entry to continue `rid`'s training from: of its expert entry (a below-gate expert's
+    state, kept for its second chance) and its unfinished run, the one furthest along that holds a
+    training state from the plan's preset and seed (another's would be resumed under this plan's
+    name); None where neither does."""
+    entries = [store.get(i, root) for i in (store.unfinished_id(rid), store.expert_id(rid)) if store.has(i, root)]
+    usable = [e for e in entries if store.STATE_FILE in e.data["files"]
+              and (e.data.get("preset"), e.data.get("seed")) == (plan.expert_preset, plan.expert_seed)]
+    return max(usable, key=lambda e: int(e.data["iterations"])).id if usable else None
 
 
 def training_queue(plan: CountPlan, root: Path) -> list[str]:
@@ -196,6 +197,25 @@ def training_queue(plan: CountPlan, root: Path) -> list[str]:
     return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not _in_zoo(root, r)]
 
 
+def tidy_states(plan: CountPlan, root: Path, log: Callable[[str], None]) -> None:
+    """Drop the 5 MB training states nothing will resume: those of an expert with no second chance to
+    come (passed, or finished at `expert_extend_to`), and an unfinished run of such an expert or one
+    whose target the expert's entry has reached. `train_missing` drops them as each expert lands; a
+    kill between storing the entry and the drop leaves them behind."""
+    for rid in plan.robot_ids(plan.train):
+        if not _in_zoo(root, rid):
+            continue
+        entry, extendable = store.get(store.expert_id(rid), root), _extendable(plan, root, rid)
+        if store.STATE_FILE in entry.data["files"] and not extendable:
+            store.drop_file(entry.id, store.STATE_FILE, root)
+            log(f"  {entry.id}: its training state dropped (no second chance to come)")
+        unfinished = store.unfinished_id(rid)
+        if store.has(unfinished, root) and (not extendable or store.get(unfinished, root).data["target_iterations"]
+                                            <= entry.data["iterations"]):
+            store.remove(unfinished, root)
+            log(f"  {unfinished}: removed (its expert needs no more training from it)")
+
+
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) robots of `training_queue`: train the missing ones
@@ -203,6 +223,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     give the newly trained ones below the gate their second chance. Each is added to the zoo as it
     finishes, an extended one in place of its first entry (a stop after any expert leaves a usable
     zoo)."""
+    tidy_states(plan, root, log)
     pending = training_queue(plan, root)
     todo = pending if max_experts is None else pending[:max_experts]
     if not todo:
@@ -231,12 +252,13 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     from genbot.experts.train import LATEST  # torch: not at import (the CLI's parser reads this module)
 
     for r in todo:  # where this machine lacks the run, it goes on from the furthest state the zoo keeps
-        source = _furthest_state(root, r)
-        if source and not (work.expert(r) / LATEST).is_file():
-            if store.restore_run(source, work.expert(r), root):
-                log(f"  {source}: training state restored from the zoo")
-            else:
-                log(f"  {source}: keeps no training state; its second chance trains from scratch")
+        if (work.expert(r) / LATEST).is_file():
+            continue
+        if source := _furthest_state(plan, root, r):
+            store.restore_run(source, work.expert(r), root)
+            log(f"  {source}: training state restored from the zoo")
+        elif _in_zoo(root, r):
+            log(f"  {store.expert_id(r)}: the zoo keeps no training state of it; its second chance trains from scratch")
     missing = [r for r in todo if not _in_zoo(root, r)]
     train({r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo})
     if plan.expert_extend_to is not None:
@@ -300,6 +322,8 @@ def stored_students(plan: CountPlan, root: Path) -> dict[str, store.Entry]:
     student on another schedule is logged and trained again, and its subset stands)."""
     out: dict[str, store.Entry] = {}
     for path in sorted((root / "student" / plan.name).glob(f"*/{store.ENTRY}")):
+        if path.parent.name.startswith("."):  # a write or swap that a kill interrupted (`atomic_dir`)
+            continue
         entry = store.get(f"student/{plan.name}/{path.parent.name}", root)
         evaluation = entry.data.get("evaluation", {})
         if evaluation.get("protocol") == protocol(plan) and set(plan.robot_ids(plan.test)) <= set(evaluation.get("test", {})):
@@ -405,8 +429,11 @@ def deployed(student: CurveStudent, largest: int) -> bool:
     return student.curve == "C2" and student.count == largest and student.seed == 0
 
 
-def drop_stale_onnx(students: Sequence[CurveStudent], kept: Mapping[str, store.Entry], largest: int, root: Path) -> None:
-    """ONNX only where `deployed`: an earlier largest count's students and the other seeds drop it."""
+def drop_stale_onnx(students: Sequence[CurveStudent], kept: Mapping[str, store.Entry], root: Path) -> None:
+    """ONNX only where `deployed` at the largest count the zoo holds a seed-0 student of: the other
+    seeds and smaller counts drop it, while a larger count not yet trained (a stop, `--max-students`,
+    a failure) leaves the zoo's deployed student its ONNX."""
+    largest = max((s.count for s in students if s.curve == "C2" and s.seed == 0 and s.name in kept), default=0)
     for student in students:
         if student.name in kept and not deployed(student, largest):
             store.drop_file(kept[student.name].id, store.ONNX_FILE, root)
@@ -553,11 +580,11 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
             failed = e
             log(f"  {e}; the report shows what the zoo holds")
     if not from_zoo:
-        drop_stale_onnx(students, kept, largest, students_at)
+        drop_stale_onnx(students, kept, students_at)
     entries = {s.name: kept[s.name] for s in training_order(students) if s.name in kept}
     missing = [s.name for s in students if s.name not in entries]
     if missing:
-        log(f"  not in the zoo, left out of the report: {', '.join(missing)}")
+        log(f"  not in the zoo on the plan's schedule, left out of the report: {', '.join(missing)}")
     log("stage 4/4: report")
     result = write_outputs(plan, out, experts, passed, beyond, students, entries, baseline(plan, students_at, work, from_zoo, resources),
                            lambda summary: clips(plan, summary, entries, out, transfer_robots, from_zoo))

@@ -130,8 +130,9 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         else:
             data_curve[s.count] = float(test.mean())
     matrices = {n: np.array(v) for n, v in sorted(matrices.items())}
-    if data_curve and 1 in matrices:  # one robot with all its data is C8's first point as well
-        data_curve[1] = float(matrices[1][0].mean())
+    seed0 = {r["count"]: r["test_mean"] for r in rows if r["curve"] == "C2" and r["seed"] == 0}
+    if data_curve and 1 in seed0:  # one robot with all its data (seed 0's, C8's robot) is C8's first point as well
+        data_curve[1] = seed0[1]
     data_curve = dict(sorted(data_curve.items()))
     points = [{"count": n, "seeds": len(m), "mean_return": float(m.mean()), "seed_std": float(m.mean(1).std()),
                "per_seed": [float(v) for v in m.mean(1)], "per_robot": [float(v) for v in m.mean(0)]} for n, m in matrices.items()]
@@ -208,7 +209,7 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     rows = [r for r in summary["per_robot"] if r.get("best_student") is not None]
     unwalked = [r["robot"] for r in rows if r["best_student"] < UNWALKED]
     if rows:
-        out.append(f"Test robots no student walks (every student below {UNWALKED:g}/60): {len(unwalked)} of {len(rows)}"
+        out.append(f"Test robots no student walks (every C2 student below {UNWALKED:g}/60): {len(unwalked)} of {len(rows)}"
                    + (f" ({', '.join(unwalked)})." if unwalked else "."))
     full = {tuple(r["robots"]): r for r in summary["students"] if r["curve"] == "C2"}
     pairs = [(r, full[tuple(r["robots"])]) for r in summary["students"] if r["curve"] == "C8" and tuple(r["robots"]) in full]
@@ -321,7 +322,7 @@ def figure(summary: dict[str, Any], path: Path) -> None:
     data = summary["data_curve"]
     if data:
         ns = sorted(int(n) for n in data)
-        full = {p["count"]: p["per_seed"][0] for p in summary["points"]}
+        full = {r["count"]: r["test_mean"] for r in summary["students"] if r["curve"] == "C2" and r["seed"] == 0}
         bx.plot(ns, [data[n] for n in ns], "o-", label="one robot's data shared by n robots (C8)")
         bx.plot([n for n in ns if n in full], [full[n] for n in ns if n in full], "s--", label="n robots, all their data (C2, seed 0)")
         bx.set_xticks(ns)
@@ -345,7 +346,9 @@ def markdown(summary: dict[str, Any]) -> str:
     pool = f"{_pool_name(gate)}:" if _pool_name(gate) else "their"
     lines = [f"# Embodiment scaling, measured: plan `{plan['name']}`", "",
              f"**Verdict: {summary['verdict']}.**", "", "![scaling](scaling.png)", "",
-             f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}, {gate['passed']} at or above the gate "
+             f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}"
+             + (f" in its order ({len(summary['beyond_prefix'])} more after the first missing one, unused)" if summary["beyond_prefix"] else "")
+             + f", {gate['passed']} at or above the gate "
              f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); {pool} mean on their own robots (the ceiling) "
              f"{_f(summary['expert_ceiling'])}.",
              _compute_line(summary),

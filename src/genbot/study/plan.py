@@ -157,7 +157,8 @@ class CountPlan:
     expert_iterations: int = 1000
     expert_extend_to: int | None = 2500
     """An expert below the gate after `expert_iterations` trains on to this many (resumed from its run
-    folder where it is at hand, else from scratch) and is evaluated again; None: no second chance.
+    folder where it is at hand, else from the furthest training state the zoo keeps of it, else from
+    scratch) and is evaluated again; None: no second chance.
     2,500 is the quadruped budget the `cpu` preset paces its curriculum for. The 1-knee robots climb
     that curriculum in 1,000; the 3-knee quadruped/274 scored 3.84 at 1,000, 13.29 at 1,400 and
     19.21 at 2,000, still rising (issue 25)."""

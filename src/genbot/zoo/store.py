@@ -96,9 +96,15 @@ def _read_entry(folder: Path, entry_id: str) -> Entry:
     return Entry(entry_id, folder, data)
 
 
+def _hidden(path: Path) -> bool:
+    """Whether `path` lies in a dot folder: what `atomic_dir` leaves of a write or a swap that a
+    kill interrupted (`.NAME.*.tmp`, `.NAME.old`), never an entry."""
+    return any(part.startswith(".") for part in path.parts)
+
+
 def entries(root: Path | None = None) -> list[Entry]:
     root = Path(root or default_root())
-    found = sorted(p.parent for p in root.glob(f"*/**/{ENTRY}")) if root.is_dir() else []
+    found = sorted(p.parent for p in root.glob(f"*/**/{ENTRY}") if not _hidden(p.relative_to(root))) if root.is_dir() else []
     return [_read_entry(folder, folder.relative_to(root).as_posix()) for folder in found]
 
 
@@ -263,8 +269,9 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     the expert's own entry is added. A below-gate expert's own training state is dropped once a run
     of the same preset and seed (its second chance) is further along: the study continues from the
     furthest state only, and two 5 MB states per robot would crowd the zoo's budget; `superseded`
-    in the returned entry's data names it. An interrupted run records no wall time, so its training
-    seconds (collect + update of every iteration) stand for it."""
+    in the returned entry's data names it. An unfinished entry of the same preset and seed that is
+    further along is never replaced (another machine's run went further). An interrupted run
+    records no wall time, so its training seconds (collect + update of every iteration) stand for it."""
     from genbot.experts.train import LATEST, load_checkpoint, training_complete
     from genbot.zoo import training_state as training_state_file
 
@@ -281,11 +288,16 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     progress = [r for r in read_jsonl(run / "progress.jsonl") if r["iteration"] < done]
     earlier = read_json(run / "metrics.json", "run metrics") if (run / "metrics.json").is_file() else {}
     seconds = _train_seconds(earlier, progress)
+    preset, seed = preset_of(config["expert"]), config["expert"].get("seed")
+    kept = get(entry_id, root) if has(entry_id, root) else None
+    if kept is not None and (kept.data.get("preset"), kept.data.get("seed")) == (preset, seed) and kept.data["iterations"] > done:
+        raise GenbotError(f"run {run}: the zoo's {entry_id} of the same preset and seed is further along "
+                          f"({kept.data['iterations']} iterations, this run {done}); not replaced")
     with atomic_dir(root / entry_id) as tmp:
         training_state_file.save(state, tmp / STATE_FILE)
         data = {
             "id": entry_id, "kind": "unfinished", "robot": robot, "robot_class": config.get("robot_class"),
-            "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"), "iterations": done,
+            "preset": preset, "seed": seed, "iterations": done,
             "target_iterations": int(config["iterations"]),
             "env_steps": done * config["expert"]["num_envs"] * config["expert"]["num_steps_per_env"],
             "wall_seconds": seconds, "train_seconds": seconds, "machine": config.get("machine") or _this_machine(),
