@@ -179,7 +179,7 @@ def _furthest_state(plan: CountPlan, root: Path, rid: str) -> str | None:
     name); None where neither does."""
     entries = [store.get(i, root) for i in (store.unfinished_id(rid), store.expert_id(rid)) if store.has(i, root)]
     usable = [e for e in entries if store.STATE_FILE in e.data["files"]
-              and (e.data.get("preset"), e.data.get("seed")) == (plan.expert_preset, plan.expert_seed)]
+              and store.lineage(e.data) == (plan.expert_preset, plan.expert_seed)]
     return max(usable, key=lambda e: int(e.data["iterations"])).id if usable else None
 
 
@@ -322,7 +322,7 @@ def stored_students(plan: CountPlan, root: Path) -> dict[str, store.Entry]:
     student on another schedule is logged and trained again, and its subset stands)."""
     out: dict[str, store.Entry] = {}
     for path in sorted((root / "student" / plan.name).glob(f"*/{store.ENTRY}")):
-        if path.parent.name.startswith("."):  # a write or swap that a kill interrupted (`atomic_dir`)
+        if store.hidden(path.relative_to(root)):
             continue
         entry = store.get(f"student/{plan.name}/{path.parent.name}", root)
         evaluation = entry.data.get("evaluation", {})

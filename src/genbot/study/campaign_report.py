@@ -104,6 +104,11 @@ def _precision(segments: dict[str, str] | None) -> str:
     return ", ".join([first[1] if first[0] == "0" else f"{first[1]} from {first[0]}", *(f"{v} from {k}" for k, v in rest)])
 
 
+def _seed0_test_means(rows: list[dict[str, Any]]) -> dict[int, float]:
+    """Test mean of each count's seed-0 C2 student: C8's twin (the same robots, all their data)."""
+    return {r["count"]: r["test_mean"] for r in rows if r["curve"] == "C2" and r["seed"] == 0}
+
+
 def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[str, Any]:
     tests = plan.robot_ids(plan.test)
     expert_rows = [{"robot": r, **_robot_traits(r), "id": e.id, "mean_return": e.data["evaluation"]["mean_return"],
@@ -130,7 +135,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         else:
             data_curve[s.count] = float(test.mean())
     matrices = {n: np.array(v) for n, v in sorted(matrices.items())}
-    seed0 = {r["count"]: r["test_mean"] for r in rows if r["curve"] == "C2" and r["seed"] == 0}
+    seed0 = _seed0_test_means(rows)
     if data_curve and 1 in seed0:  # one robot with all its data (seed 0's, C8's robot) is C8's first point as well
         data_curve[1] = seed0[1]
     data_curve = dict(sorted(data_curve.items()))
@@ -322,7 +327,7 @@ def figure(summary: dict[str, Any], path: Path) -> None:
     data = summary["data_curve"]
     if data:
         ns = sorted(int(n) for n in data)
-        full = {r["count"]: r["test_mean"] for r in summary["students"] if r["curve"] == "C2" and r["seed"] == 0}
+        full = _seed0_test_means(summary["students"])
         bx.plot(ns, [data[n] for n in ns], "o-", label="one robot's data shared by n robots (C8)")
         bx.plot([n for n in ns if n in full], [full[n] for n in ns if n in full], "s--", label="n robots, all their data (C2, seed 0)")
         bx.set_xticks(ns)

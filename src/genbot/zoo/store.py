@@ -96,7 +96,12 @@ def _read_entry(folder: Path, entry_id: str) -> Entry:
     return Entry(entry_id, folder, data)
 
 
-def _hidden(path: Path) -> bool:
+def lineage(data: dict) -> tuple:
+    """(preset, seed) of an expert or unfinished entry's data: runs of one lineage continue each other."""
+    return data.get("preset"), data.get("seed")
+
+
+def hidden(path: Path) -> bool:
     """Whether `path` lies in a dot folder: what `atomic_dir` leaves of a write or a swap that a
     kill interrupted (`.NAME.*.tmp`, `.NAME.old`), never an entry."""
     return any(part.startswith(".") for part in path.parts)
@@ -104,7 +109,7 @@ def _hidden(path: Path) -> bool:
 
 def entries(root: Path | None = None) -> list[Entry]:
     root = Path(root or default_root())
-    found = sorted(p.parent for p in root.glob(f"*/**/{ENTRY}") if not _hidden(p.relative_to(root))) if root.is_dir() else []
+    found = sorted(p.parent for p in root.glob(f"*/**/{ENTRY}") if not hidden(p.relative_to(root))) if root.is_dir() else []
     return [_read_entry(folder, folder.relative_to(root).as_posix()) for folder in found]
 
 
@@ -290,7 +295,7 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     seconds = _train_seconds(earlier, progress)
     preset, seed = preset_of(config["expert"]), config["expert"].get("seed")
     kept = get(entry_id, root) if has(entry_id, root) else None
-    if kept is not None and (kept.data.get("preset"), kept.data.get("seed")) == (preset, seed) and kept.data["iterations"] > done:
+    if kept is not None and lineage(kept.data) == (preset, seed) and kept.data["iterations"] > done:
         raise GenbotError(f"run {run}: the zoo's {entry_id} of the same preset and seed is further along "
                           f"({kept.data['iterations']} iterations, this run {done}); not replaced")
     with atomic_dir(root / entry_id) as tmp:
@@ -308,7 +313,7 @@ def add_unfinished(run: Path, root: Path | None = None) -> Entry:
     entry = _read_entry(root / entry_id, entry_id)
     expert = get(expert_id(robot), root) if has(expert_id(robot), root) else None
     if (expert is not None and STATE_FILE in expert.data["files"] and expert.data["iterations"] < done
-            and (expert.data.get("preset"), expert.data.get("seed")) == (entry.data["preset"], entry.data["seed"])):
+            and lineage(expert.data) == lineage(entry.data)):
         drop_file(expert.id, STATE_FILE, root)
         entry.data["superseded"] = f"{expert.id}/{STATE_FILE}"
     return entry
