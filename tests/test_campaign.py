@@ -119,6 +119,19 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
     assert set(rows) == {1, 3}
 
 
+def test_a_student_with_little_data_trains_until_it_has_seen_the_floor_of_one_robots_data():
+    """Two epochs at least, and at least five passes' worth of one robot's demonstrations: the 1- and
+    2-robot C2 students and C8's students (one robot's data volume) train longer."""
+    from genbot.study.campaign import distill_epochs
+
+    plan, robots = COUNT_PLANS["cpu-quadruped"], tuple(f"quadruped/{i:04d}" for i in range(12))
+    c2 = {n: distill_epochs(plan, CurveStudent("C2", n, 0, robots[:n])) for n in (1, 2, 3, 12)}
+    assert c2 == {1: 5, 2: 3, 3: 2, 12: 2}
+    assert {n: distill_epochs(plan, CurveStudent("C8", n, 0, robots[:n], 1 / n)) for n in (3, 6, 12)} == {3: 5, 6: 5, 12: 5}
+    assert distill_config(plan, CurveStudent("C2", 1, 0, robots[:1])).epochs == 5
+    assert distill_epochs(replace(plan, distill_min_robot_epochs=1), CurveStudent("C2", 1, 0, robots[:1])) == plan.distill_epochs
+
+
 def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
     from types import SimpleNamespace
 
@@ -126,11 +139,11 @@ def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
     config = json.loads(json.dumps(asdict(distill_config(plan, student))))  # as an entry records it
     entry = SimpleNamespace(data={"config": config, "collect": {"steps": plan.collect_steps, "envs": plan.collect_envs}})
     assert schedule_mismatch(entry, plan, student) == []
-    assert schedule_mismatch(entry, replace(plan, distill_epochs=1), student) == ["epochs 5, the plan's 1"]
+    assert schedule_mismatch(entry, replace(plan, distill_min_robot_epochs=1), student) == ["epochs 5, the plan's 2"]
     assert schedule_mismatch(entry, replace(plan, collect_steps=300), student) == ["collect steps 600, the plan's 300"]
     assert schedule_mismatch(entry, replace(plan, seed=9), student) == [f"seed {plan.seed}, the plan's 9"]
     # an entry from before the config was recorded: compared on its epochs, batch mode and widths
-    legacy = SimpleNamespace(data={"distill": {"epochs": 5, "mode": "mixed"}, "model_config": config["model"]})
+    legacy = SimpleNamespace(data={"distill": {"epochs": config["epochs"], "mode": "mixed"}, "model_config": config["model"]})
     assert schedule_mismatch(legacy, plan, student) == []
     assert schedule_mismatch(legacy, replace(plan, model="paper", distill_mode="per-robot"), student) == [
         "mode mixed, the plan's per-robot", "another model"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -343,9 +344,16 @@ def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry
     return entry if same else None
 
 
+def distill_epochs(plan: CountPlan, student: CurveStudent) -> int:
+    """`plan.distill_epochs`, raised until the student sees `plan.distill_min_robot_epochs` passes'
+    worth of one robot's demonstrations (it holds `count x data_fraction` robots' worth)."""
+    volume = round(student.count * student.data_fraction, 6)
+    return max(plan.distill_epochs, math.ceil(plan.distill_min_robot_epochs / volume))
+
+
 def distill_config(plan: CountPlan, student: CurveStudent) -> DistillConfig:
     """How `plan` distils `student`: what training runs and what a stored student is checked against."""
-    return DistillConfig(mode=plan.distill_mode, epochs=plan.distill_epochs, learning_rate=plan.distill_learning_rate,
+    return DistillConfig(mode=plan.distill_mode, epochs=distill_epochs(plan, student), learning_rate=plan.distill_learning_rate,
                          buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
                          seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
 

@@ -167,7 +167,17 @@ class CountPlan:
     expert_eval_envs: int = 256
     collect_steps: int = 600
     collect_envs: int = 256
-    distill_epochs: int = 5
+    distill_epochs: int = 2
+    """Passes over a student's demonstrations, at least: two beat five on the test robots on both
+    six-robot subsets measured (+2.56 and +1.12, 95 % intervals above 0) at 0.94x the experts on
+    their own robots and a quarter of the distillation time (docs/experiments/2026-12-22d)."""
+    distill_min_robot_epochs: int = 5
+    """...and at least this many passes' worth of one robot's demonstrations (`collect_steps` x
+    `collect_envs`), so a student with little data still takes the optimizer steps that fit its
+    experts: two epochs on one robot's data (1,500 steps) kept 0.53x of the expert on its own
+    robot and two robots' (3,000) 0.68x, against 0.90x and 0.93x at five (docs/experiments/2026-12-22f).
+    It binds where `count x data_fraction` < `distill_min_robot_epochs / distill_epochs`: the
+    1- and 2-robot C2 students and every C8 student (one robot's data volume)."""
     distill_mode: str = "mixed"
     distill_learning_rate: float = 1e-3
     distill_buffer_slices: int = 64
@@ -206,7 +216,7 @@ class CountPlan:
             if not positive_ints(values) or max(values) > len(self.train):
                 fail(field_name, list(values), f"positive robot counts up to the {len(self.train)} training robots")
         for field_name in ("seeds", "expert_iterations", "expert_eval_envs", "collect_steps", "collect_envs", "distill_epochs",
-                           "distill_buffer_slices", "eval_envs", "eval_steps"):
+                           "distill_min_robot_epochs", "distill_buffer_slices", "eval_envs", "eval_steps"):
             if not positive_ints([getattr(self, field_name)]):
                 fail(field_name, getattr(self, field_name), "a positive integer")
         if self.expert_extend_to is not None and (not positive_ints([self.expert_extend_to])
