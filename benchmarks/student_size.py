@@ -10,8 +10,9 @@ bootstrap over test robots, and each test robot's pair of returns.
 A size the zoo already holds a plan student of (the same robots in the same order, the plan's
 schedule and protocol, this size's widths, all of the data) is read from its entry, not trained
 again: the study's `n06-s0` is the `cpu` side at its six robots.
-`--epochs E1 E2 ...` compares, instead, the plan's own student at those distillation epoch counts
-(the cosine schedule spans each run's own steps), each against the first: does more training on
+`--epochs E1 E2 ...` compares, instead, the plan's own student at exactly those distillation epoch
+counts (the plan's floor on passes over one robot's worth of data set aside; the cosine schedule
+spans each run's own steps), each against the first: does more training on
 the same robots buy or cost held-out return?
 Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--epochs 1 2 5] [--work DIR] [--json F]
 """
@@ -37,10 +38,13 @@ from genbot.zoo import store
 
 def stored(plan: CountPlan, student: CurveStudent, zoo: Path) -> store.Entry | None:
     """The zoo's student of `plan` on exactly `student`'s robots with all of their data, distilled as
-    `plan` distils (the campaign's own check, `schedule_mismatch`)."""
+    `plan` distils (the campaign's own check, `schedule_mismatch`). Only an entry that records its
+    whole config counts: an older one does not record its seed, and a student of another seed is
+    another sample (n06-s1 of seed 1 stood in for seed 0 on 2026-12-22: 7.80 against a seed-0
+    8.92 at 2 epochs, where seed 1's 2-epoch student scores 7.39)."""
     for entry in stored_students(plan, zoo).values():
         if (tuple(entry.data["robots"]) == student.robots and entry.data.get("data_fraction") == 1.0
-                and not schedule_mismatch(entry, plan, student)):
+                and "config" in entry.data and not schedule_mismatch(entry, plan, student)):
             return entry
     return None
 
@@ -63,7 +67,7 @@ def main() -> None:
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
     student = CurveStudent("size", len(robots), 0, robots)
-    variants = ({f"{e} epochs": replace(base, distill_epochs=e) for e in args.epochs} if args.epochs else
+    variants = ({f"{e} epochs": replace(base, distill_epochs=e, distill_min_robot_epochs=1) for e in args.epochs} if args.epochs else
                 {f"{size} URMA": replace(base, model=size) for size in ("cpu", "paper")})
     results = {}
     for label, plan in variants.items():
