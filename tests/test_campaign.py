@@ -19,7 +19,7 @@ from conftest import ROBOTS
 MINI = {
     "name": "mini", "train": [11, 179], "test": [8, 71], "counts": [1, 2], "seeds": 2, "data_counts": [2], "gate": -100,
     "expert_iterations": 2, "expert_envs": 32, "expert_eval_envs": 8, "collect_steps": 40, "collect_envs": 16,
-    "distill_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8, "eval_steps": 100,
+    "distill_epochs": 1, "distill_min_robot_epochs": 1, "distill_buffer_slices": 4, "model": "tiny", "eval_envs": 8, "eval_steps": 100,
 }
 
 
@@ -257,6 +257,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 
     assert f"| 2 | {'bf16' if native_bf16('cpu') else 'float32'} |" in report  # each expert's iterations and precision
     assert all(s["distill_hours"] > 0 for s in summary["students"]) and all(e["train_hours"] > 0 for e in summary["experts"])
+    assert all(s["epochs"] == 1 for s in summary["students"]) and "| data | epochs | test mean |" in report
     assert {g["trait"] for g in summary["by_trait"]} == {"knees", "knee limit"}
     clips = summary["clips"]
     assert [c["label"] for c in clips][:2] == ["best", "worst"] and all((tmp_path / "report" / c["file"]).is_file() for c in clips)
@@ -448,3 +449,17 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     lines = []
     tidy_states(plan, zoo, lines.append)
     assert not unfinished.folder.exists() and lines == ["  unfinished/quadruped/0011: removed (its expert needs no more training from it)"]
+
+
+def test_the_report_says_when_students_trained_for_different_epochs():
+    from genbot.study.campaign_report import diagnosis
+
+    def student(curve, count, epochs):
+        return {"curve": curve, "count": count, "epochs": epochs, "robots": [f"quadruped/{i:04d}" for i in range(count)],
+                "data_fraction": 1.0 if curve == "C2" else 1 / count, "test_mean": 1.0, "student": f"{curve}-{count}"}
+
+    summary = {"gate": {"trained": 0}, "points": [], "per_robot": [], "students": [student("C2", 1, 5), student("C2", 1, 5)]}
+    assert not any(line.startswith("Distillation epochs") for line in diagnosis(summary))  # one schedule: nothing to say
+    summary["students"] += [student("C2", 3, 2), student("C8", 3, 5), student("C2", 2, None)]  # None: an entry without the record
+    (line,) = [line for line in diagnosis(summary) if line.startswith("Distillation epochs")]
+    assert line.endswith("C2 at 1 robot: 5; C2 at 2 robots: -; C2 at 3 robots: 2; C8 at 3 robots: 5.")

@@ -129,6 +129,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         rows.append({"curve": s.curve, "count": s.count, "seed": s.seed, "student": entry.id, "data_fraction": s.data_fraction,
                      "robots": list(s.robots), "test_mean": float(test.mean()), "test_std": float(test.std()),
                      "own_mean": float(own.mean()), "own_experts_mean": ceiling, "own_ratio": float(own.mean() / ceiling),
+                     "epochs": entry.data.get("distill", {}).get("epochs"),
                      "distill_hours": _hours(entry.data.get("distill", {}).get("train_seconds"))})
         if s.curve == "C2":
             matrices.setdefault(s.count, []).append(test)
@@ -223,6 +224,13 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
             f"{a['count']} robots with {a['data_fraction']:.3g} of the data each (C8) {_f(a['test_mean'])} "
             f"against {_f(b['test_mean'])} with all of it ({b['student']})"
             for a, b in pairs) + ".")
+    epochs: dict[tuple[str, int], set[Any]] = {}
+    for r in summary["students"]:
+        epochs.setdefault((r["curve"], r["count"]), set()).add(r["epochs"])
+    if len(set().union(*epochs.values())) > 1:  # a schedule that varies with the count is part of what the curve compares
+        out.append("Distillation epochs by student group (they differ, so training length varies along the curve): " + "; ".join(
+            f"{curve} at {count} robot{'' if count == 1 else 's'}: {', '.join(_f(e, 0) for e in sorted(v, key=lambda e: e or 0))}"
+            for (curve, count), v in sorted(epochs.items())) + ".")
     compared = [r for r in summary.get("shown_knees", []) if r["difference"] is not None]
     if compared:
         out.append("Knee counts shown in training: within a count, a test robot whose knee count a training robot shares scores "
@@ -382,9 +390,9 @@ def markdown(summary: dict[str, Any]) -> str:
         for c in summary["clips"]:
             lines += ["", f"![{c['robot']}]({c['file']})", "",
                       f"{c['label']}: **{c['robot']}**, {c['mean_return']:.2f} of 60 under the protocol (`{c['student']}`)"]
-    lines += ["", "## Students", "", "| student | curve | robots | data | test mean | own robots | own experts | ratio |",
-              "|---|---|---|---|---|---|---|---|"]
-    lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
+    lines += ["", "## Students", "", "| student | curve | robots | data | epochs | test mean | own robots | own experts | ratio |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| `{r['student']}` | {r['curve']} | {r['count']} | {r['data_fraction']:.3g} | {_f(r['epochs'], 0)} | {r['test_mean']:.2f} | {r['own_mean']:.2f} | "
               f"{r['own_experts_mean']:.2f} | {r['own_ratio']:.2f} |" for r in summary["students"]]
     lines += ["", "## Experts (the gate)", "",
               "| robot | knees | knee limit | geometry | iterations | precision | training h | curriculum reached | return | s.e. | fell | in the curve |",
@@ -427,7 +435,7 @@ def write_outputs(plan, out: Path, experts, passed, beyond, students, entries, b
     summary = summarize(plan, experts, passed, beyond, students, entries, base)
     summary["clips"] = clips(summary) if clips else []
     buffer = io.StringIO()
-    fields = ["curve", "count", "seed", "student", "data_fraction", "test_mean", "test_std", "own_mean", "own_experts_mean", "own_ratio"]
+    fields = ["curve", "count", "seed", "student", "data_fraction", "epochs", "test_mean", "test_std", "own_mean", "own_experts_mean", "own_ratio"]
     writer = csv.DictWriter(buffer, fieldnames=fields, extrasaction="ignore")
     writer.writeheader()
     writer.writerows(summary["students"])
