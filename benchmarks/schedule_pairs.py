@@ -6,6 +6,9 @@ now differ only in the schedule. Prints, per student, both schedules' epochs, th
 the 24 test robots and the ratio to the experts on their own robots; then, per group of students
 whose epochs changed alike, the mean held-out difference (now - before) with a 95 % interval from a
 bootstrap over students and test robots (seed-to-seed spread is in it, since each seed is a subset).
+Last, the curve's fit y = a n^b (the report's own bootstrap) under each schedule over all C2 counts,
+and over the counts from 2 and from 3 up: where a schedule gives small counts more epochs, the fit
+over the counts it trains alike says whether the trend needs them.
 Run: .venv/bin/python benchmarks/schedule_pairs.py 7e53899 [--plan cpu-quadruped] [--json F]
 """
 
@@ -22,6 +25,7 @@ import numpy as np
 
 from genbot.host import machine_line
 from genbot.study.campaign import expert_return
+from genbot.study.campaign_report import bootstrap
 from genbot.zoo import store
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -83,6 +87,22 @@ def main() -> None:
                                         "per_student": dict(zip(names, map(float, per)))}
         print(f"epochs {eb} -> {en}, {len(names)} students: held-out {diff.mean():+.2f} (95 % interval {lo:+.2f} to {hi:+.2f}, "
               f"bootstrap over students and test robots); {int((per > 0).sum())} of {len(names)} students higher")
+    c2 = sorted({int(name[1:3]) for name in pairs if name.startswith("n")})
+    out["fits"] = {}
+    for side in ("before", "now"):
+        by_count: dict[int, list[list[float]]] = {}
+        for name, p in pairs.items():
+            if name.startswith("n"):
+                test = p[side]["test"]
+                by_count.setdefault(int(name[1:3]), []).append([test[r] for r in sorted(test)])
+        for first in c2[:3]:
+            counts = [n for n in c2 if n >= first]
+            fit = bootstrap({n: np.array(by_count[n]) for n in counts}, seed=0)
+            epochs = sorted({pairs[name][side]["epochs"] for name in pairs if name.startswith("n") and int(name[1:3]) in counts})
+            out["fits"][f"{side} {counts[0]}-{counts[-1]}"] = {k: fit[k] for k in ("a", "b", "b_ci95", "margin", "margin_ci95")}
+            print(f"fit {side:6s} over counts {', '.join(map(str, counts))} (epochs {', '.join(map(str, epochs))}): b = {fit['b']:.3f} "
+                  f"(95 % {fit['b_ci95'][0]:.3f} to {fit['b_ci95'][1]:.3f}); largest minus smallest {fit['margin']:+.2f} "
+                  f"({fit['margin_ci95'][0]:+.2f} to {fit['margin_ci95'][1]:+.2f})")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
 
