@@ -168,9 +168,10 @@ class CountPlan:
     collect_steps: int = 600
     collect_envs: int = 256
     distill_epochs: int = 2
-    """Passes over a student's demonstrations, at least: two beat five on the test robots on both
-    six-robot subsets measured (+2.56 and +1.12, 95 % intervals above 0) at 0.94x the experts on
-    their own robots and a quarter of the distillation time (docs/experiments/2026-12-22d)."""
+    """Passes over a student's demonstrations, at least. Against five, student by student on the same
+    robots, data and seed, the 12 students of 3-12 robots scored +0.58 on the test robots (95 %
+    -0.12 to +1.40; 9 of 12 higher) at 0.85-0.99x their experts on their own robots and about 0.4x the
+    distillation time (benchmarks/results/schedule_pairs_2026-12-22.txt, docs/experiments/2026-12-22f)."""
     distill_min_robot_epochs: int = 5
     """...and at least this many passes' worth of one robot's demonstrations (`collect_steps` x
     `collect_envs`), so a student with little data still takes the optimizer steps that fit its
@@ -267,8 +268,9 @@ COUNT_PLANS: dict[str, CountPlan] = {
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
 batches) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth of one robot's samples
 where that is more (5 epochs: 0.96x of their experts' mean on quadruped/11 and /179 at 173 s per
-robot, collection included, benchmarks/results/distill_gate_5epochs_2026-12-18.json), on `SIDE_BY_SIDE`. `pipeline` is the main job's: the same
-schedule on the zoo's first `PIPELINE_ROBOTS` passed experts, tested on 4 held-out quadrupeds."""
+robot, collection included, benchmarks/results/distill_gate_5epochs_2026-12-18.json), on
+`SIDE_BY_SIDE`. `pipeline` is the main job's: the same schedule on the zoo's first
+`PIPELINE_ROBOTS` passed experts (3 epochs for its 2 robots), tested on 4 held-out quadrupeds."""
 
 
 ON_GPUS = Resources(
