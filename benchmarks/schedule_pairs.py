@@ -52,17 +52,27 @@ def main() -> None:
     args = parser.parse_args()
     zoo = store.default_root()
     folder = zoo / "student" / args.plan
-    experts = {}
-    pairs = {}
+    if not folder.resolve().is_relative_to(ROOT):
+        raise SystemExit(f"schedule_pairs: the zoo {zoo} is outside the repository {ROOT}: git holds no earlier version of it")
+    experts, pairs, unpaired, same = {}, {}, [], set()
     for path in sorted(folder.glob("*/entry.json")):
         now = json.loads(path.read_text())
-        before = entry_at(args.before, str(path.relative_to(ROOT)))
+        before = entry_at(args.before, str(path.resolve().relative_to(ROOT)))
         if before is None:
+            continue
+        if (before["robots"], before.get("data_fraction")) != (now["robots"], now.get("data_fraction")):
+            unpaired.append(path.parent.name)  # another design's subset under the same name: not a pair
             continue
         for r in now["evaluation"]["train"]:
             experts.setdefault(r, expert_return(store.get(store.expert_id(r), zoo)))
         pairs[path.parent.name] = {"before": summary(before, experts), "now": summary(now, experts)}
+        if before["files"] == now["files"]:
+            same.add(path.parent.name)
+    if not pairs:
+        raise SystemExit(f"schedule_pairs: no student of {args.plan} at {args.before} is in the working tree's zoo")
     print(machine_line())
+    if unpaired:
+        print(f"left out, trained on other robots or data than at {args.before}: {', '.join(unpaired)}")
     print(f"students of {args.plan} at {args.before} (before) and in the working tree (now); test means over "
           f"{len(next(iter(pairs.values()))['now']['test'])} robots")
     for name, p in pairs.items():
@@ -76,7 +86,8 @@ def main() -> None:
     out = {"machine": machine_line(), "before": args.before, "pairs": pairs, "groups": {}}
     for (eb, en), names in sorted(groups.items()):
         if eb == en:
-            print(f"epochs {eb} in both: {', '.join(names)} (the same student, not trained again)")
+            kept = [n for n in names if n in same]
+            print(f"epochs {eb} in both: {', '.join(names)} ({len(kept)} of {len(names)} the same weights, not trained again)")
             continue
         tests = list(pairs[names[0]]["now"]["test"])
         diff = np.array([[pairs[s]["now"]["test"][r] - pairs[s]["before"]["test"][r] for r in tests] for s in names])
@@ -98,6 +109,9 @@ def main() -> None:
         for first in c2[:3]:
             counts = [n for n in c2 if n >= first]
             fit = bootstrap({n: np.array(by_count[n]) for n in counts}, seed=0)
+            if fit["b"] is None or fit["b_ci95"] is None:
+                print(f"fit {side:6s} over counts {', '.join(map(str, counts))}: no power law fits")
+                continue
             epochs = sorted({pairs[name][side]["epochs"] for name in pairs if name.startswith("n") and int(name[1:3]) in counts})
             out["fits"][f"{side} {counts[0]}-{counts[-1]}"] = {k: fit[k] for k in ("a", "b", "b_ci95", "margin", "margin_ci95")}
             print(f"fit {side:6s} over counts {', '.join(map(str, counts))} (epochs {', '.join(map(str, epochs))}): b = {fit['b']:.3f} "

@@ -30,7 +30,7 @@ import numpy as np
 from genbot.generate.variants import RobotId
 from genbot.host import machine_line
 from genbot.io import read_json
-from genbot.study.campaign import CurveStudent, expert_return, schedule_mismatch, stored_students, train_students
+from genbot.study.campaign import CurveStudent, distill_epochs, expert_return, schedule_mismatch, stored_students, train_students
 from genbot.study.layout import StudyLayout
 from genbot.study.plan import COUNT_PLANS, CountPlan
 from genbot.zoo import store
@@ -62,7 +62,7 @@ def main() -> None:
     robots = tuple(str(RobotId.parse(r)) for r in args.robots)
     experts = {r: expert_return(store.get(store.expert_id(r), zoo)) for r in robots}
     print(machine_line())
-    print(f"plan {base.name}: {base.distill_epochs} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
+    print(f"plan {base.name}: {distill_epochs(base, CurveStudent('size', len(robots), 0, robots))} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
           f"{base.collect_steps} x {base.collect_envs} demonstration steps per robot; evaluation {base.eval_envs} envs x {base.eval_steps} steps")
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))

@@ -130,6 +130,7 @@ def test_a_student_with_little_data_trains_until_it_has_seen_the_floor_of_one_ro
     assert {n: distill_epochs(plan, CurveStudent("C8", n, 0, robots[:n], 1 / n)) for n in (3, 6, 12)} == {3: 5, 6: 5, 12: 5}
     assert distill_config(plan, CurveStudent("C2", 1, 0, robots[:1])).epochs == 5
     assert distill_epochs(replace(plan, distill_min_robot_epochs=1), CurveStudent("C2", 1, 0, robots[:1])) == plan.distill_epochs
+    assert distill_epochs(replace(plan, distill_min_robot_epochs=7), CurveStudent("C8", 1, 0, robots[:1], 0.7)) == 10  # 7 / 0.7 > 10 in floats
 
 
 def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
@@ -463,3 +464,5 @@ def test_the_report_says_when_students_trained_for_different_epochs():
     summary["students"] += [student("C2", 3, 2), student("C8", 3, 5), student("C2", 2, None)]  # None: an entry without the record
     (line,) = [line for line in diagnosis(summary) if line.startswith("Distillation epochs")]
     assert line.endswith("C2 at 1 robot: 5; C2 at 2 robots: -; C2 at 3 robots: 2; C8 at 3 robots: 5.")
+    (volume,) = [line for line in diagnosis(summary) if line.startswith("Data volume")]  # C8 against its C2 twin: both epochs shown
+    assert "(C8, 5 epochs) 1.00 against 1.00 with all of it (C2-3, 2 epochs)" in volume

@@ -348,7 +348,7 @@ def distill_epochs(plan: CountPlan, student: CurveStudent) -> int:
     """`plan.distill_epochs`, raised until the student sees `plan.distill_min_robot_epochs` passes'
     worth of one robot's demonstrations (it holds `count x data_fraction` robots' worth)."""
     volume = round(student.count * student.data_fraction, 6)
-    return max(plan.distill_epochs, math.ceil(plan.distill_min_robot_epochs / volume))
+    return max(plan.distill_epochs, math.ceil(round(plan.distill_min_robot_epochs / volume, 6)))
 
 
 def distill_config(plan: CountPlan, student: CurveStudent) -> DistillConfig:

@@ -221,13 +221,13 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     pairs = [(r, full[tuple(r["robots"])]) for r in summary["students"] if r["curve"] == "C8" and tuple(r["robots"]) in full]
     if pairs:
         out.append("Data volume on the same robots: " + "; ".join(
-            f"{a['count']} robots with {a['data_fraction']:.3g} of the data each (C8) {_f(a['test_mean'])} "
-            f"against {_f(b['test_mean'])} with all of it ({b['student']})"
+            f"{a['count']} robots with {a['data_fraction']:.3g} of the data each (C8{_epochs_if(a, b)}) {_f(a['test_mean'])} "
+            f"against {_f(b['test_mean'])} with all of it ({b['student']}{_epochs_if(b, a)})"
             for a, b in pairs) + ".")
     epochs: dict[tuple[str, int], set[Any]] = {}
     for r in summary["students"]:
         epochs.setdefault((r["curve"], r["count"]), set()).add(r["epochs"])
-    if len(set().union(*epochs.values())) > 1:  # a schedule that varies with the count is part of what the curve compares
+    if len(set().union(*epochs.values()) - {None}) > 1:  # a schedule that varies with the count is part of what the curve compares
         out.append("Distillation epochs by student group (they differ, so training length varies along the curve): " + "; ".join(
             f"{curve} at {count} robot{'' if count == 1 else 's'}: {', '.join(_f(e, 0) for e in sorted(v, key=lambda e: e or 0))}"
             for (curve, count), v in sorted(epochs.items())) + ".")
@@ -242,6 +242,11 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
         out.append("Traits no passed expert has: " + "; ".join(f"{g['trait']} {g['value']} ({_robots(g['test_robots'])}, "
                                                                 f"{_f(g.get(key))} at {points[-1]['count']} robots)" for g in unseen) + ".")
     return out
+
+
+def _epochs_if(row: dict[str, Any], other: dict[str, Any]) -> str:
+    """", N epochs" where two compared students trained for different epochs, else nothing."""
+    return f", {_f(row['epochs'], 0)} epochs" if row["epochs"] != other["epochs"] else ""
 
 
 def _robots(n: int) -> str:
