@@ -347,8 +347,8 @@ def _trained_as(entry: store.Entry | None, student: CurveStudent) -> store.Entry
 def distill_epochs(plan: CountPlan, student: CurveStudent) -> int:
     """`plan.distill_epochs`, raised until the student sees `plan.distill_min_robot_epochs` passes'
     worth of one robot's demonstrations (it holds `count x data_fraction` robots' worth)."""
-    volume = round(student.count * student.data_fraction, 6)
-    return max(plan.distill_epochs, math.ceil(round(plan.distill_min_robot_epochs / volume, 6)))
+    passes = plan.distill_min_robot_epochs / (student.count * student.data_fraction)
+    return max(plan.distill_epochs, math.ceil(round(passes, 6)))  # rounded: 12 x (1/12) and 7 / 0.7 are off in floats
 
 
 def distill_config(plan: CountPlan, student: CurveStudent) -> DistillConfig:
