@@ -286,8 +286,8 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
     quadruped/179 is missing: one pool takes 11 on to 4 (a second chance comes before a first pass)
-    and 179 to 2, side by side; then 179, below the gate too, gets its own second chance, in
-    place of its first entry, and no third."""
+    and 179 to 2, side by side; 179, below the gate too, goes on to its own second chance in the
+    same pool, in place of its first entry, and gets no third."""
     from genbot.experts.fanout import run_experts
     from genbot.io import read_json, read_jsonl
     from genbot.resources import StageResources
@@ -301,9 +301,9 @@ def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     store.add_expert(elsewhere / "quadruped" / "0011", zoo, envs=8, training_state=True)
     lines: list[str] = []
     run_campaign(plan, tmp_path / "out", zoo, tmp_path / "work", experts_only=True, log=lines.append)
-    assert [line for line in lines if line.startswith("stage 1/4")] == [
+    assert [line for line in lines if line.startswith("stage 1/4") or "second chance" in line] == [
         "stage 1/4: training 2 expert(s) (cpu, iterations: quadruped/0011 to 4, quadruped/0179 to 2)",
-        "stage 1/4: training 1 expert(s) (cpu, iterations: quadruped/0179 to 4)",
+        "  quadruped/0179: below the gate; its second chance, to 4 iterations, is next",
     ]
     assert [store.get(store.expert_id(r), zoo).data["iterations"] for r in ("quadruped/11", "quadruped/179")] == [4, 4]
     assert read_json(tmp_path / "work" / "experts" / "quadruped" / "0179" / "metrics.json")["resumed_at"] == 2  # 2, then on to 4

@@ -44,6 +44,14 @@ def test_every_stage_of_a_study_runs_as_ray_tasks(cluster, tmp_path):
     assert len(list((tmp_path / "demos").glob("*.h5"))) == 3
 
 
+def test_a_follow_up_job_runs_as_a_ray_task_once_its_job_is_done(cluster):
+    from genbot.tasks import run_tasks
+
+    rows = run_tasks(dict, [{"job": 4}, {"job": 6}], StageResources(executor="ray"), lambda x: {},
+                     then=lambda job, row: [{"job": 5}] if job["job"] == 4 else [])
+    assert [r["job"] for r in rows] == [4, 6, 5] and all(r["pid"] != os.getpid() for r in rows)
+
+
 def _task_pid(timeout: float) -> int:
     """The worker process running a task (Ray titles it after the function it runs)."""
     end = time.time() + timeout

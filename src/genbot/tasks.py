@@ -16,7 +16,8 @@ import os
 import socket
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence, TypeVar
 
@@ -90,36 +91,55 @@ def _exit_if_orphaned() -> None:
 
 
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
-              on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None) -> list[Row]:
+              on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None,
+              then: Callable[[Job, Row], Sequence[Job]] = lambda job, row: ()) -> list[Row]:
     """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
     names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here.
-    An error in `on_done` (storing a finished result, say) is raised once every job has finished:
-    leaving a pool's block at once would still wait for the queued jobs, silently, and drop their
-    rows, where going on keeps what they compute."""
+    `then(job, row)`, asked after `on_done`, gives the jobs that follow a finished one (an expert's
+    second chance after a first pass below the gate): they start as soon as a worker is free, ahead
+    of the jobs still queued, so a follow-up never waits for the rest of the batch while a core
+    idles; their rows come after the others', in the order they were given.
+    An error in `on_done` or `then` (storing a finished result, say) is raised once every job has
+    finished: leaving a pool's block at once would still wait for the running jobs, silently, and
+    drop their rows, where going on keeps what they compute."""
+    jobs = list(jobs)
     rows: list[Row | None] = [None] * len(jobs)
+    queue = deque(range(len(jobs)))
     errors: list[Exception] = []
 
     def finish(i: int, row: Row) -> None:
         rows[i] = {**label(jobs[i]), **row}
         try:
             on_done(rows[i])
+            follow = list(then(jobs[i], rows[i]))
         except Exception as e:
             errors.append(e)
+            return
+        jobs.extend(follow)
+        rows.extend([None] * len(follow))
+        queue.extendleft(reversed(range(len(jobs) - len(follow), len(jobs))))
 
     workers = min(res.workers, len(jobs))
     if res.executor == "ray":
         with ray_session(res, num_cpus):
-            _run_ray(fn, jobs, res, finish, label)
+            _run_ray(fn, jobs, queue, res, finish)
     elif workers <= 1:
-        for i, job in enumerate(jobs):
-            finish(i, guarded(fn, job))
+        while queue:
+            i = queue.popleft()
+            finish(i, guarded(fn, jobs[i]))
     else:
         # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
+        # No more jobs in the pool than workers, so a follow-up is next in line, not behind the queue.
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=pool_worker, initargs=(pool_threads(workers),)) as pool:
-            futures = {pool.submit(pooled, fn, job): i for i, job in enumerate(jobs)}
-            for future in as_completed(futures):
-                finish(futures[future], future.result())
+            running: dict[Any, int] = {}
+            while queue or running:
+                while queue and len(running) < workers:
+                    i = queue.popleft()
+                    running[pool.submit(pooled, fn, jobs[i])] = i
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in done:
+                    finish(running.pop(future), future.result())
     if errors:
         raise errors[0]
     return [r for r in rows if r is not None]
@@ -170,13 +190,18 @@ def _ray_guarded(fn: Callable[[Job], Row], job: Job, threads: int) -> Row:
     return guarded(fn, job)
 
 
-def _run_ray(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, finish: Callable[[int, Row], None],
-             label: Callable[[Job], dict[str, Any]]) -> None:
+def _run_ray(fn: Callable[[Job], Row], jobs: list[Job], queue: deque[int], res: StageResources,
+             finish: Callable[[int, Row], None]) -> None:
+    """Every queued job as a Ray task at once (the cluster schedules them), and each follow-up that
+    `finish` queues as soon as it is given."""
     import ray
 
     task = ray.remote(num_gpus=res.gpus, num_cpus=res.cpus, max_retries=res.retries)(_ray_guarded)
-    pending = {task.remote(fn, job, max(1, int(res.cpus))): i for i, job in enumerate(jobs)}
-    while pending:
+    pending: dict[Any, int] = {}
+    while queue or pending:
+        while queue:
+            i = queue.popleft()
+            pending[task.remote(fn, jobs[i], max(1, int(res.cpus)))] = i
         done, _ = ray.wait(list(pending), num_returns=1)
         for ref in done:
             i = pending.pop(ref)

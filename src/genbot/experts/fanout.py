@@ -9,7 +9,7 @@ the others, and every call ends with a summary row per robot.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -53,11 +53,13 @@ def run_experts(
     robot_ids: list[str], root: Path, preset: str, resources: StageResources = StageResources(),
     iterations: int | Mapping[str, int] | None = None, num_envs: int | None = None,
     on_done: Callable[[dict], None] = lambda row: None, num_cpus: int | None = None, overrides: dict[str, Any] | None = None,
+    extend: Callable[[dict], int | None] = lambda row: None,
 ) -> list[dict[str, Any]]:
-    """One row per robot, in `robot_ids` order. `iterations` is one budget for all, or one per robot
-    (robots on different budgets still share the pool, side by side). The backend defaults to the
-    preset's (and the device to cuda:0 for warp), checked before any task starts; `num_cpus` caps a
-    Ray started here."""
+    """One row per robot, in `robot_ids` order, then one per extension. `iterations` is one budget
+    for all, or one per robot (robots on different budgets still share the pool, side by side).
+    `extend(row)`, asked after `on_done`, gives a finished robot a further budget (its run resumes
+    to it, next in the pool) or None. The backend defaults to the preset's (and the device to cuda:0
+    for warp), checked before any task starts; `num_cpus` caps a Ray started here."""
     if preset not in PRESETS:
         raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
     res = resources.resolved(PRESETS[preset].backend)
@@ -68,4 +70,9 @@ def run_experts(
                   dict(overrides or {}))
         for rid in robot_ids
     ]
-    return run_tasks(run_job, jobs, res, lambda job: {"robot": job.robot_id, "out": job.out}, on_done, num_cpus)
+
+    def extended(job: ExpertJob, row: dict[str, Any]) -> list[ExpertJob]:
+        more = extend(row)
+        return [] if more is None else [replace(job, iterations=more)]
+
+    return run_tasks(run_job, jobs, res, lambda job: {"robot": job.robot_id, "out": job.out}, on_done, num_cpus, extended)

@@ -220,10 +220,11 @@ def tidy_states(plan: CountPlan, root: Path, log: Callable[[str], None]) -> None
 def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: int | None, resources: Resources,
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) robots of `training_queue`: train the missing ones
-    and take the below-gate ones on to `expert_extend_to` iterations, side by side in one pool, then
-    give the newly trained ones below the gate their second chance. Each is added to the zoo as it
-    finishes, an extended one in place of its first entry (a stop after any expert leaves a usable
-    zoo)."""
+    and take the below-gate ones on to `expert_extend_to` iterations, side by side in one pool; a
+    newly trained one below the gate goes on to its second chance in the same pool at once, ahead of
+    the first passes still queued, so no core waits for the rest of the batch. Each is added to the
+    zoo as it finishes, an extended one in place of its first entry (a stop after any expert leaves
+    a usable zoo)."""
     tidy_states(plan, root, log)
     pending = training_queue(plan, root)
     todo = pending if max_experts is None else pending[:max_experts]
@@ -243,12 +244,11 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         store.remove(store.unfinished_id(row["robot"]), root)  # its stopped run, if one was kept, is done
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
-    def train(budgets: dict[str, int]) -> None:
-        if budgets:
-            plain = ", ".join(f"{rid} to {n}" for rid, n in budgets.items())
-            log(f"stage 1/4: training {len(budgets)} expert(s) ({plan.expert_preset}, iterations: {plain})")
-            run_experts(list(budgets), work.experts, plan.expert_preset, resources.experts, iterations=budgets,
-                        num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed})
+    def second_chance(row: dict[str, Any]) -> int | None:
+        if row["robot"] not in missing or row["status"].startswith("failed") or not _extendable(plan, root, row["robot"]):
+            return None
+        log(f"  {row['robot']}: below the gate; its second chance, to {plan.expert_extend_to} iterations, is next")
+        return plan.expert_extend_to
 
     from genbot.experts.train import LATEST  # torch: not at import (the CLI's parser reads this module)
 
@@ -261,9 +261,11 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         elif _in_zoo(root, r):
             log(f"  {store.expert_id(r)}: the zoo keeps no training state of it; its second chance trains from scratch")
     missing = [r for r in todo if not _in_zoo(root, r)]
-    train({r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo})
-    if plan.expert_extend_to is not None:
-        train({r: plan.expert_extend_to for r in missing if _extendable(plan, root, r)})
+    budgets = {r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo}
+    plain = ", ".join(f"{rid} to {n}" for rid, n in budgets.items())
+    log(f"stage 1/4: training {len(budgets)} expert(s) ({plan.expert_preset}, iterations: {plain})")
+    run_experts(list(budgets), work.experts, plan.expert_preset, resources.experts, iterations=budgets,
+                num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed}, extend=second_chance)
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")
