@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 from dataclasses import asdict, replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -390,6 +391,58 @@ def test_a_stopped_expert_run_goes_on_from_the_zoo_on_a_fresh_machine(tmp_path):
     assert store.get("expert/quadruped/0011", zoo).data["iterations"] == 4 and not (zoo / kept.id).exists()
     with pytest.raises(GenbotError, match="finished all 4 iterations"):
         store.add_unfinished(done, zoo)
+
+
+def _stat(pid: int) -> list[str]:
+    """A process's state and parent from /proc ([] once it is gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[:2]
+    except OSError:
+        return []
+
+
+def _children(pid: int) -> list[int]:
+    return [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit() and _stat(int(p.name))[1:] == [str(pid)]]
+
+
+@pytest.mark.parametrize("workers,stop", [(1, "SIGTERM"), (2, "SIGTERM"), (2, "Ctrl-C")])
+def test_a_stopped_study_keeps_its_running_experts_in_the_zoo(tmp_path, workers, stop):
+    """SIGTERM to `genbot study`, or a terminal's Ctrl-C (SIGINT to its whole process group), while
+    its experts train (in this process, or two on a pool): each saves at its last finished
+    iteration, the study keeps each as an unfinished zoo entry and names it, starts nothing more and
+    exits 130, and no worker is left running."""
+    import os
+    import signal
+    import time
+
+    from genbot.io import read_jsonl
+    from genbot.zoo import store
+
+    (tmp_path / "plan.json").write_text(json.dumps({**MINI, "expert_iterations": 400, "expert_envs": 16}))
+    proc = subprocess.Popen([sys.executable, "-m", "genbot.cli", "study", "plan.json", "--zoo", "zoo", "--work", "work",
+                             "--experts-only", "--workers", str(workers)], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    runs = {i: tmp_path / "work" / "experts" / "quadruped" / f"{i:04d}" for i in (11, 179)[:workers]}
+    end = time.time() + 240
+    while not all(len(read_jsonl(r / "progress.jsonl")) >= 3 for r in runs.values() if (r / "progress.jsonl").is_file()) \
+            or not all((r / "progress.jsonl").is_file() for r in runs.values()):
+        assert proc.poll() is None and time.time() < end, proc.communicate()
+        time.sleep(0.5)
+    pool = _children(proc.pid)
+    if stop == "SIGTERM":
+        proc.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130 and "interrupted" in err, (out, err)
+    for i, run in runs.items():
+        entry = store.get(f"unfinished/quadruped/{i:04d}", tmp_path / "zoo").data
+        assert 3 <= entry["iterations"] < 400 and entry["target_iterations"] == 400
+        assert f"unfinished/quadruped/{i:04d}: kept at {entry['iterations']} of 400 iterations" in out
+    assert not (tmp_path / "zoo" / "expert").exists()  # nothing ran to the end, nothing else started
+    assert dict(store.verify(tmp_path / "zoo")) == {f"unfinished/quadruped/{i:04d}": "ok" for i in runs}
+    time.sleep(1)
+    assert [p for p in pool if _stat(p)[:1] not in ([], ["Z"])] == []  # gone (or a zombie awaiting its reaper)
 
 
 def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):

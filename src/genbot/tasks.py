@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import socket
+import threading
 import time
 import traceback
 from collections import deque
@@ -61,24 +63,63 @@ def use_threads(threads: int) -> None:
         sys.modules["torch"].set_num_threads(threads)
 
 
+STOP_SIGNAL = signal.SIGUSR1
+"""What a gracefully stopping local pool sends its workers (`run_tasks(graceful=True)`): a training
+expert saves and returns (`genbot.experts.train.deferred_interrupt`), an idle worker starts nothing
+more. Not SIGINT or SIGTERM, which an expert counts towards a second, immediate interrupt, and
+Ctrl-C in a terminal has reached the workers already."""
+
+_stop_requested = False
+
+
+def stop_requested() -> bool:
+    """Whether this process was asked to stop: STOP_SIGNAL in a graceful pool's worker, or a
+    graceful `run_tasks` in this process signalled while its job ran here."""
+    return _stop_requested
+
+
+def _request_stop(stop: bool = True) -> None:
+    global _stop_requested
+    _stop_requested = stop
+
+
+class Stopped(KeyboardInterrupt):
+    """A graceful `run_tasks` stopped by SIGINT or SIGTERM: the jobs that had started and did not
+    finish (each saved what it had, if it saves on a stop), for the caller to keep."""
+
+    def __init__(self, jobs: Sequence[Any]) -> None:
+        super().__init__(f"stopped with {len(jobs)} job(s) unfinished")
+        self.jobs = list(jobs)
+
+
 _POOL_PARENT: int | None = None
 """In a local pool process, the process that started it (`pool_worker`); None elsewhere."""
 
 
-def pool_worker(threads: int) -> None:
-    """A local pool process's initializer: it dies with its parent and runs on `threads` threads."""
+def pool_worker(threads: int, graceful: bool = False) -> None:
+    """A local pool process's initializer: it dies with its parent and runs on `threads` threads. In
+    a graceful pool, STOP_SIGNAL marks a stop as requested (it arrives ignored until then: the
+    parent ignores it while it starts the pool, and an ignored signal stays ignored across exec),
+    and Ctrl-C is left to the parent, which passes it on as STOP_SIGNAL: a KeyboardInterrupt in an
+    idle worker would break the pool, and the pool would then SIGTERM the experts still saving."""
     global _POOL_PARENT
     die_with_parent()
     _POOL_PARENT = os.getppid()
     use_threads(threads)
+    if graceful:
+        signal.signal(STOP_SIGNAL, lambda signum, frame: _request_stop())
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def pooled(fn: Callable[[Job], Row], job: Job) -> Row:
     """`guarded(fn, job)` in a local pool process whose parent still lives. A task that takes the
     SIGTERM its parent's death sends as "save and return" (an expert does) leaves its worker alive,
     and the worker would go on to the jobs already queued for it, or wait for more forever: with no
-    parent, before a job or after one (a stopped expert ends in KeyboardInterrupt), it exits instead."""
+    parent, before a job or after one (a stopped expert ends in KeyboardInterrupt), it exits instead.
+    A job that reaches a worker asked to stop does not start (KeyboardInterrupt, as a stopped one)."""
     _exit_if_orphaned()
+    if stop_requested():
+        raise KeyboardInterrupt
     try:
         return guarded(fn, job)
     finally:
@@ -92,7 +133,7 @@ def _exit_if_orphaned() -> None:
 
 def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources, label: Callable[[Job], dict[str, Any]],
               on_done: Callable[[Row], None] = lambda row: None, num_cpus: int | None = None,
-              then: Callable[[Job, Row], Sequence[Job]] = lambda job, row: ()) -> list[Row]:
+              then: Callable[[Job, Row], Sequence[Job]] = lambda job, row: (), graceful: bool = False) -> list[Row]:
     """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
     names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here.
     `then(job, row)`, asked after `on_done`, gives the jobs that follow a finished one (an expert's
@@ -101,7 +142,11 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
     idles; their rows come after the others', in the order they were given.
     An error in `on_done` or `then` (storing a finished result, say) is raised once every job has
     finished: leaving a pool's block at once would still wait for the running jobs, silently, and
-    drop their rows, where going on keeps what they compute."""
+    drop their rows, where going on keeps what they compute.
+    `graceful` (this process and a local pool; Ray has its own cancellation): SIGINT or SIGTERM
+    starts no further job, tells the running ones to stop (STOP_SIGNAL; an expert saves and returns),
+    hands on the rows of those that finish anyway, and raises `Stopped` with the others; a second
+    signal interrupts at once. Without it, SIGTERM ends this process and its workers with it."""
     jobs = list(jobs)
     rows: list[Row | None] = [None] * len(jobs)
     queue = deque(range(len(jobs)))
@@ -120,29 +165,92 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
         queue.extendleft(reversed(range(len(jobs) - len(follow), len(jobs))))
 
     workers = min(res.workers, len(jobs))
+    stopped: list[Job] = []
+    graceful_stop = False
     if res.executor == "ray":
         with ray_session(res, num_cpus):
             _run_ray(fn, jobs, queue, res, finish)
     elif workers <= 1:
-        while queue:
-            i = queue.popleft()
-            finish(i, guarded(fn, jobs[i]))
+        with _stop_on_signal(graceful, {}) as stopping:
+            while queue and not stopping():
+                i = queue.popleft()
+                try:
+                    row = guarded(fn, jobs[i])
+                except KeyboardInterrupt:  # the job took the signal itself (an expert saves first)
+                    if not graceful:
+                        raise
+                    stopped.append(jobs[i])
+                    break
+                finish(i, row)
+            graceful_stop = graceful and (stopping() or bool(stopped))
     else:
         # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
         # No more jobs in the pool than workers, so a follow-up is next in line, not behind the queue.
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=pool_worker, initargs=(pool_threads(workers),)) as pool:
-            running: dict[Any, int] = {}
-            while queue or running:
-                while queue and len(running) < workers:
-                    i = queue.popleft()
-                    running[pool.submit(pooled, fn, jobs[i])] = i
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in done:
-                    finish(running.pop(future), future.result())
+        previous = signal.signal(STOP_SIGNAL, signal.SIG_IGN) if graceful and _main_thread() else None
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                     initializer=pool_worker, initargs=(pool_threads(workers), graceful)) as pool, \
+                    _stop_on_signal(graceful, pool._processes) as stopping:  # the executor's {pid: process}
+                running: dict[Any, int] = {}
+                while running or (queue and not stopping()):
+                    while queue and not stopping() and len(running) < workers:
+                        i = queue.popleft()
+                        running[pool.submit(pooled, fn, jobs[i])] = i
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        i = running.pop(future)
+                        try:
+                            row = future.result()
+                        except KeyboardInterrupt:  # told to stop: it saved what it had, or never started
+                            if not graceful:
+                                raise
+                            stopped.append(jobs[i])
+                            continue
+                        finish(i, row)
+                graceful_stop = graceful and stopping()
+        finally:
+            if previous is not None:
+                signal.signal(STOP_SIGNAL, previous)
+    if graceful_stop:
+        raise Stopped(stopped)
     if errors:
         raise errors[0]
     return [r for r in rows if r is not None]
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextmanager
+def _stop_on_signal(enabled: bool, workers: dict[int, Any]) -> Iterator[Callable[[], bool]]:
+    """For a graceful `run_tasks`: the first SIGINT or SIGTERM sets the flag the block reads and
+    sends STOP_SIGNAL to each of `workers` ({pid: process}, none where the jobs run here, and then a
+    job of this process reads `stop_requested`); a second raises KeyboardInterrupt at once. Signals
+    reach the main thread only: elsewhere, and where not `enabled`, nothing changes."""
+    if not enabled or not _main_thread():
+        yield lambda: False
+        return
+    hits: list[int] = []
+
+    def handler(signum, frame) -> None:
+        hits.append(signum)
+        if len(hits) > 1:
+            raise KeyboardInterrupt
+        _request_stop()
+        for pid in list(workers):
+            try:
+                os.kill(pid, STOP_SIGNAL)
+            except ProcessLookupError:  # it has just exited
+                pass
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: bool(hits)
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+        _request_stop(False)
 
 
 @contextmanager

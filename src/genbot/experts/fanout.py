@@ -53,13 +53,15 @@ def run_experts(
     robot_ids: list[str], root: Path, preset: str, resources: StageResources = StageResources(),
     iterations: int | Mapping[str, int] | None = None, num_envs: int | None = None,
     on_done: Callable[[dict], None] = lambda row: None, num_cpus: int | None = None, overrides: dict[str, Any] | None = None,
-    extend: Callable[[dict], int | None] = lambda row: None,
+    extend: Callable[[dict], int | None] = lambda row: None, graceful: bool = False,
 ) -> list[dict[str, Any]]:
     """One row per robot, in `robot_ids` order, then one per extension. `iterations` is one budget
     for all, or one per robot (robots on different budgets still share the pool, side by side).
     `extend(row)`, asked after `on_done`, gives a finished robot a further budget (its run resumes
     to it, next in the pool) or None. The backend defaults to the preset's (and the device to cuda:0
-    for warp), checked before any task starts; `num_cpus` caps a Ray started here."""
+    for warp), checked before any task starts; `num_cpus` caps a Ray started here. `graceful`: a
+    SIGINT or SIGTERM stops the experts after their current iteration, saved, and raises
+    `genbot.tasks.Stopped` with their jobs (`run_tasks`)."""
     if preset not in PRESETS:
         raise GenbotError(f"--preset {preset}: expected one of {', '.join(PRESETS)}")
     res = resources.resolved(PRESETS[preset].backend)
@@ -75,4 +77,5 @@ def run_experts(
         more = extend(row)
         return [] if more is None else [replace(job, iterations=more)]
 
-    return run_tasks(run_job, jobs, res, lambda job: {"robot": job.robot_id, "out": job.out}, on_done, num_cpus, extended)
+    return run_tasks(run_job, jobs, res, lambda job: {"robot": job.robot_id, "out": job.out}, on_done, num_cpus, extended,
+                     graceful)

@@ -30,6 +30,7 @@ from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
 from genbot.host import machine_line, project_commit
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json, read_jsonl, read_torch
+from genbot.tasks import STOP_SIGNAL, stop_requested
 
 LATEST = "latest.pt"
 
@@ -120,18 +121,20 @@ def truncate_progress(path: Path, iterations: int) -> None:
 @contextmanager
 def deferred_interrupt() -> Iterator[Callable[[], bool]]:
     """Ctrl-C (SIGINT) or SIGTERM sets a flag that the loop reads between iterations, so what is saved
-    is always a finished iteration; a second Ctrl-C interrupts at once (nothing more is saved)."""
-    hits: list[int] = []
+    is always a finished iteration; a second Ctrl-C interrupts at once (nothing more is saved). A
+    gracefully stopping pool's STOP_SIGNAL, or its stop requested before training began, sets the
+    flag only: it may come on top of the Ctrl-C a terminal sent the whole process group."""
+    hits: list[int] = [STOP_SIGNAL] if stop_requested() else []
 
     def handler(signum, frame) -> None:
         hits.append(signum)
-        if len(hits) > 1:
+        if sum(h != STOP_SIGNAL for h in hits) > 1:
             raise KeyboardInterrupt
 
     if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
         yield lambda: False
         return
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM, STOP_SIGNAL)}
     try:
         yield lambda: bool(hits)
     finally:

@@ -36,7 +36,7 @@ from genbot.data.config import CollectConfig
 from genbot.distill.config import DistillConfig
 from genbot.errors import GenbotError
 from genbot.experts.config import PRESETS
-from genbot.experts.fanout import run_experts
+from genbot.experts.fanout import ExpertJob, run_experts
 from genbot.generate.importer import import_robot
 from genbot.io import atomic_write_json, read_json
 from genbot.policy.config import URMA_PRESETS
@@ -46,7 +46,7 @@ from genbot.study.jobs import (ZERO_ACTION, CollectTask, DistillTask, EvaluateTa
                                read_evaluation, require_done, student_task)
 from genbot.study.layout import StudyLayout, slug
 from genbot.study.plan import CountPlan
-from genbot.tasks import run_tasks, study_session
+from genbot.tasks import Stopped, run_tasks, study_session
 from genbot.zoo import store
 
 BASELINE = "baseline.json"
@@ -264,8 +264,31 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
     budgets = {r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo}
     plain = ", ".join(f"{rid} to {n}" for rid, n in budgets.items())
     log(f"stage 1/4: training {len(budgets)} expert(s) ({plan.expert_preset}, iterations: {plain})")
-    run_experts(list(budgets), work.experts, plan.expert_preset, resources.experts, iterations=budgets,
-                num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed}, extend=second_chance)
+    try:
+        run_experts(list(budgets), work.experts, plan.expert_preset, resources.experts, iterations=budgets,
+                    num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed}, extend=second_chance,
+                    graceful=True)
+    except Stopped as stop:
+        _keep_unfinished(stop.jobs, root, log)
+        raise
+
+
+def _keep_unfinished(jobs: Sequence[ExpertJob], root: Path, log: Callable[[str], None]) -> None:
+    """The experts a stop cut short, each saved at its last finished iteration, as unfinished zoo
+    entries, so a study on any machine goes on from them (a stopped session keeps its compute)."""
+    from genbot.experts.train import LATEST
+
+    for job in jobs:
+        run = Path(job.out)
+        if not (run / LATEST).is_file():
+            continue  # stopped before its first iteration: nothing to keep
+        try:
+            entry = store.add_unfinished(run, root)
+        except GenbotError as e:
+            log(f"  {job.robot_id}: not kept as unfinished ({e})")
+            continue
+        log(f"  {entry.id}: kept at {entry.data['iterations']} of {entry.data['target_iterations']} iterations; "
+            "a study on any machine goes on from it")
 
 
 RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")
