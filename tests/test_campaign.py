@@ -286,9 +286,10 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
 
 def test_a_missing_expert_and_a_second_chance_train_side_by_side(tmp_path):
     """quadruped/11 is in the zoo below the gate after 2 of its 4 iterations (its state kept), and
-    quadruped/179 is missing: one pool takes 11 on to 4 (a second chance comes before a first pass)
-    and 179 to 2, side by side; 179, below the gate too, goes on to its own second chance in the
-    same pool, in place of its first entry, and gets no third."""
+    quadruped/179 is missing: one `run_experts` call (one at a time, as the plan's resources say)
+    takes 11 on to 4 (a second chance comes before a first pass) and 179 to 2; 179, below the gate
+    too, goes on to its own second chance in the same call, in place of its first entry, and gets
+    no third."""
     from genbot.experts.fanout import run_experts
     from genbot.io import read_json, read_jsonl
     from genbot.resources import StageResources
@@ -405,10 +406,10 @@ def _children(pid: int) -> list[int]:
     return [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit() and _stat(int(p.name))[1:] == [str(pid)]]
 
 
-@pytest.mark.parametrize("workers,stop", [(1, "SIGTERM"), (2, "SIGTERM"), (2, "Ctrl-C")])
+@pytest.mark.parametrize("workers,stop", [(1, "SIGTERM"), (2, "SIGTERM"), (2, "Ctrl-C"), (2, "SIGTERM to the group")])
 def test_a_stopped_study_keeps_its_running_experts_in_the_zoo(tmp_path, workers, stop):
-    """SIGTERM to `genbot study`, or a terminal's Ctrl-C (SIGINT to its whole process group), while
-    its experts train (in this process, or two on a pool): each saves at its last finished
+    """SIGTERM to `genbot study`, a terminal's Ctrl-C (SIGINT to its whole process group) or a
+    batch system's stop (SIGTERM to the group) while its experts train (in this process, or two on a pool): each saves at its last finished
     iteration, the study keeps each as an unfinished zoo entry and names it, starts nothing more and
     exits 130, and no worker is left running."""
     import os
@@ -432,7 +433,7 @@ def test_a_stopped_study_keeps_its_running_experts_in_the_zoo(tmp_path, workers,
     if stop == "SIGTERM":
         proc.send_signal(signal.SIGTERM)
     else:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT if stop == "Ctrl-C" else signal.SIGTERM)
     out, err = proc.communicate(timeout=240)
     assert proc.returncode == 130 and "interrupted" in err, (out, err)
     for i, run in runs.items():

@@ -84,18 +84,18 @@ def test_an_error_in_on_done_is_raised_after_every_job_has_run(workers):
 
 
 def nap(x: int) -> dict:
-    time.sleep(x / 20)
+    time.sleep(x / 5)
     return {"status": "done"}
 
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_follow_up_job_starts_ahead_of_the_queue_and_its_row_comes_last(workers):
-    """The job `then` gives when 4 finishes (an expert's second chance) starts before 8, queued from
-    the start: with one worker at once, with two when 4's worker frees (the pool holds no more jobs
-    than workers, so 8 is not yet in it)."""
-    rows = run_tasks(nap, [4, 6, 8], StageResources(workers=workers), lambda x: {"job": x},
-                     then=lambda job, row: [10] if job == 4 else [])
-    assert [r["job"] for r in rows] == [4, 6, 8, 10] and all(r["status"] == "done" for r in rows)
+    """The job `then` gives when 2 finishes (an expert's second chance) starts before 8, queued from
+    the start: with one worker at once, with two when 2's worker frees, 0.8 s before 6's (the pool
+    holds no more jobs than workers, so 8 is not yet in it)."""
+    rows = run_tasks(nap, [2, 6, 8], StageResources(workers=workers), lambda x: {"job": x},
+                     then=lambda job, row: [10] if job == 2 else [])
+    assert [r["job"] for r in rows] == [2, 6, 8, 10] and all(r["status"] == "done" for r in rows)
     started = {r["job"]: r["started"] for r in rows}
     assert started[10] < started[8]
 

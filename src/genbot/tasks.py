@@ -69,18 +69,22 @@ expert saves and returns (`genbot.experts.train.deferred_interrupt`), an idle wo
 more. Not SIGINT or SIGTERM, which an expert counts towards a second, immediate interrupt, and
 Ctrl-C in a terminal has reached the workers already."""
 
+_graceful = False
+"""This process runs a graceful `run_tasks`' jobs: its parent during the block, or a worker of its pool."""
 _stop_requested = False
 
 
 def stop_requested() -> bool:
-    """Whether this process was asked to stop: STOP_SIGNAL in a graceful pool's worker, or a
-    graceful `run_tasks` in this process signalled while its job ran here."""
+    """Whether this process, running a graceful `run_tasks`' jobs, was asked to stop (a signal, or
+    STOP_SIGNAL from the pool's parent)."""
     return _stop_requested
 
 
-def _request_stop(stop: bool = True) -> None:
+def note_stop() -> None:
+    """A job's own signal handler (an expert's `deferred_interrupt`) passes its signal on: in a
+    graceful `run_tasks`' process the block starts no further job; elsewhere nothing changes."""
     global _stop_requested
-    _stop_requested = stop
+    _stop_requested = _stop_requested or _graceful
 
 
 class Stopped(KeyboardInterrupt):
@@ -102,13 +106,23 @@ def pool_worker(threads: int, graceful: bool = False) -> None:
     parent ignores it while it starts the pool, and an ignored signal stays ignored across exec),
     and Ctrl-C is left to the parent, which passes it on as STOP_SIGNAL: a KeyboardInterrupt in an
     idle worker would break the pool, and the pool would then SIGTERM the experts still saving."""
-    global _POOL_PARENT
+    global _POOL_PARENT, _graceful
     die_with_parent()
     _POOL_PARENT = os.getppid()
     use_threads(threads)
     if graceful:
-        signal.signal(STOP_SIGNAL, lambda signum, frame: _request_stop())
+        _graceful = True
+        signal.signal(STOP_SIGNAL, lambda signum, frame: note_stop())
+        signal.signal(signal.SIGTERM, _worker_sigterm)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_sigterm(signum, frame) -> None:
+    """SIGTERM to an idle graceful worker: it exits if its parent died (the die-with-parent signal),
+    else it takes it as a stop (a SIGTERM to the whole process group, as Slurm or systemd send,
+    must not kill it: the pool would break and SIGTERM the experts still saving)."""
+    _exit_if_orphaned()
+    note_stop()
 
 
 def pooled(fn: Callable[[Job], Row], job: Job) -> Row:
@@ -137,16 +151,18 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
     """Every job's row in the order of `jobs`, each with `label(job)` merged in (so a failed row still
     names its robot); `on_done` sees each row as it finishes. `num_cpus` caps a Ray started here.
     `then(job, row)`, asked after `on_done`, gives the jobs that follow a finished one (an expert's
-    second chance after a first pass below the gate): they start as soon as a worker is free, ahead
-    of the jobs still queued, so a follow-up never waits for the rest of the batch while a core
-    idles; their rows come after the others', in the order they were given.
+    second chance after a first pass below the gate): here and on a local pool they start as soon
+    as a worker is free, ahead of the jobs still queued, so a follow-up never waits for the rest of
+    the batch while a core idles (Ray queues them behind the jobs already submitted); their rows
+    come after the others', in the order they were given.
     An error in `on_done` or `then` (storing a finished result, say) is raised once every job has
     finished: leaving a pool's block at once would still wait for the running jobs, silently, and
     drop their rows, where going on keeps what they compute.
     `graceful` (this process and a local pool; Ray has its own cancellation): SIGINT or SIGTERM
     starts no further job, tells the running ones to stop (STOP_SIGNAL; an expert saves and returns),
-    hands on the rows of those that finish anyway, and raises `Stopped` with the others; a second
-    signal interrupts at once. Without it, SIGTERM ends this process and its workers with it."""
+    hands on the rows of those that finish anyway, and raises `Stopped` with the others. A second
+    signal raises KeyboardInterrupt here at once; the running jobs, told to stop, still end their
+    step, unstored. Without it, SIGTERM ends this process and its workers with it."""
     jobs = list(jobs)
     rows: list[Row | None] = [None] * len(jobs)
     queue = deque(range(len(jobs)))
@@ -156,7 +172,7 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
         rows[i] = {**label(jobs[i]), **row}
         try:
             on_done(rows[i])
-            follow = list(then(jobs[i], rows[i]))
+            follow = [] if stop_requested() else list(then(jobs[i], rows[i]))  # stopping: none would start
         except Exception as e:
             errors.append(e)
             return
@@ -186,7 +202,8 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
     else:
         # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
         # No more jobs in the pool than workers, so a follow-up is next in line, not behind the queue.
-        previous = signal.signal(STOP_SIGNAL, signal.SIG_IGN) if graceful and _main_thread() else None
+        ignoring = graceful and _main_thread()
+        previous = signal.signal(STOP_SIGNAL, signal.SIG_IGN) if ignoring else None
         try:
             with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                      initializer=pool_worker, initargs=(pool_threads(workers), graceful)) as pool, \
@@ -196,8 +213,10 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
                     while queue and not stopping() and len(running) < workers:
                         i = queue.popleft()
                         running[pool.submit(pooled, fn, jobs[i])] = i
-                    done, _ = wait(running, return_when=FIRST_COMPLETED)
-                    for future in done:
+                    done, _ = wait(running, timeout=1.0 if graceful else None, return_when=FIRST_COMPLETED)
+                    if stopping():  # again each second: a worker still starting ignored the first
+                        _signal_all(pool._processes, STOP_SIGNAL)
+                    for future in sorted(done, key=running.__getitem__):
                         i = running.pop(future)
                         try:
                             row = future.result()
@@ -207,15 +226,23 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
                             stopped.append(jobs[i])
                             continue
                         finish(i, row)
-                graceful_stop = graceful and stopping()
+                graceful_stop = graceful and (stopping() or bool(stopped))
         finally:
-            if previous is not None:
+            if ignoring:
                 signal.signal(STOP_SIGNAL, previous)
     if graceful_stop:
-        raise Stopped(stopped)
+        raise Stopped(stopped) from (errors[0] if errors else None)
     if errors:
         raise errors[0]
     return [r for r in rows if r is not None]
+
+
+def _signal_all(workers: dict[int, Any], signum: int) -> None:
+    for pid in list(workers):
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:  # it has just exited
+            pass
 
 
 def _main_thread() -> bool:
@@ -224,10 +251,12 @@ def _main_thread() -> bool:
 
 @contextmanager
 def _stop_on_signal(enabled: bool, workers: dict[int, Any]) -> Iterator[Callable[[], bool]]:
-    """For a graceful `run_tasks`: the first SIGINT or SIGTERM sets the flag the block reads and
-    sends STOP_SIGNAL to each of `workers` ({pid: process}, none where the jobs run here, and then a
-    job of this process reads `stop_requested`); a second raises KeyboardInterrupt at once. Signals
-    reach the main thread only: elsewhere, and where not `enabled`, nothing changes."""
+    """For a graceful `run_tasks`: the first SIGINT or SIGTERM sets the stop this block reads and
+    sends STOP_SIGNAL to each of `workers` ({pid: process}; none where the jobs run here, whose own
+    handlers pass a signal on with `note_stop`); a second raises KeyboardInterrupt at once. Signals
+    reach the main thread only: elsewhere, and where not `enabled`, nothing changes. The stop is
+    this block's: it is cleared on the way out."""
+    global _graceful, _stop_requested
     if not enabled or not _main_thread():
         yield lambda: False
         return
@@ -237,20 +266,17 @@ def _stop_on_signal(enabled: bool, workers: dict[int, Any]) -> Iterator[Callable
         hits.append(signum)
         if len(hits) > 1:
             raise KeyboardInterrupt
-        _request_stop()
-        for pid in list(workers):
-            try:
-                os.kill(pid, STOP_SIGNAL)
-            except ProcessLookupError:  # it has just exited
-                pass
+        note_stop()
+        _signal_all(workers, STOP_SIGNAL)
 
     previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _graceful, _stop_requested = True, False
     try:
-        yield lambda: bool(hits)
+        yield stop_requested
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
-        _request_stop(False)
+        _graceful, _stop_requested = False, False
 
 
 @contextmanager

@@ -30,7 +30,7 @@ from genbot.experts.config import ExpertConfig
 from genbot.generate.robot import RobotModel
 from genbot.host import machine_line, project_commit
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_json, read_jsonl, read_torch
-from genbot.tasks import STOP_SIGNAL, stop_requested
+from genbot.tasks import STOP_SIGNAL, note_stop, stop_requested
 
 LATEST = "latest.pt"
 
@@ -128,6 +128,7 @@ def deferred_interrupt() -> Iterator[Callable[[], bool]]:
 
     def handler(signum, frame) -> None:
         hits.append(signum)
+        note_stop()  # in a graceful run_tasks' process: no job after this one
         if sum(h != STOP_SIGNAL for h in hits) > 1:
             raise KeyboardInterrupt
 

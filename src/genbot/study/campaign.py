@@ -221,10 +221,10 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
                   log: Callable[[str], None]) -> None:
     """Work on the next `max_experts` (None: all) robots of `training_queue`: train the missing ones
     and take the below-gate ones on to `expert_extend_to` iterations, side by side in one pool; a
-    newly trained one below the gate goes on to its second chance in the same pool at once, ahead of
-    the first passes still queued, so no core waits for the rest of the batch. Each is added to the
-    zoo as it finishes, an extended one in place of its first entry (a stop after any expert leaves
-    a usable zoo)."""
+    newly trained one below the gate goes on to its second chance in the same pool at once (on a
+    local pool ahead of the first passes still queued), so no core waits for the rest of the batch.
+    Each is added to the zoo as it finishes, an extended one in place of its first entry (a stop
+    after any expert leaves a usable zoo); SIGTERM or Ctrl-C keeps the running ones as unfinished."""
     tidy_states(plan, root, log)
     pending = training_queue(plan, root)
     todo = pending if max_experts is None else pending[:max_experts]
@@ -269,19 +269,24 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
                     num_envs=plan.expert_envs, on_done=added, overrides={"seed": plan.expert_seed}, extend=second_chance,
                     graceful=True)
     except Stopped as stop:
-        _keep_unfinished(stop.jobs, root, log)
+        _keep_unfinished(plan, stop.jobs, root, log)
         raise
 
 
-def _keep_unfinished(jobs: Sequence[ExpertJob], root: Path, log: Callable[[str], None]) -> None:
+def _keep_unfinished(plan: CountPlan, jobs: Sequence[ExpertJob], root: Path, log: Callable[[str], None]) -> None:
     """The experts a stop cut short, each saved at its last finished iteration, as unfinished zoo
-    entries, so a study on any machine goes on from them (a stopped session keeps its compute)."""
-    from genbot.experts.train import LATEST
+    entries, so a study on any machine goes on from them (a stopped session keeps its compute). A
+    run no further than the zoo's furthest state of it (stopped before its first new iteration)
+    adds nothing, and a second 5 MB copy would count against the zoo's budget."""
+    from genbot.experts.train import LATEST, load_checkpoint
 
     for job in jobs:
         run = Path(job.out)
         if not (run / LATEST).is_file():
             continue  # stopped before its first iteration: nothing to keep
+        kept = _furthest_state(plan, root, job.robot_id)
+        if kept is not None and int(load_checkpoint(run / LATEST)["iter"]) + 1 <= int(store.get(kept, root).data["iterations"]):
+            continue
         try:
             entry = store.add_unfinished(run, root)
         except GenbotError as e:
