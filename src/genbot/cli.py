@@ -870,7 +870,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--zoo", type=Path, help="zoo folder the experts and students are read from and added to (default: $GENBOT_ZOO or the repository's zoo/)")
     q.add_argument("--work", type=Path, help="scratch folder for runs, demonstrations and students (default: runs/PLAN)")
     q.add_argument("--from-zoo", action="store_true", help="no training, no evaluation: rebuild the report from the zoo alone")
-    q.add_argument("--max-experts", type=COUNT, help="train at most N experts this time: second chances first, then missing ones (0: none; default: all)")
+    q.add_argument("--max-experts", type=COUNT, help="train at most N experts this time: second chances first, then missing ones, a first pass below the gate "
+                   "on to its second chance at once (0: none; default: all). SIGTERM or Ctrl-C keeps the running ones in the zoo as unfinished")
     q.add_argument("--max-students", type=COUNT,
                    help="train at most N missing students this time, seed 0 of every count first (0: none; default: all)")
     q.add_argument("--experts-only", action="store_true", help="stop after the experts and the gate")
