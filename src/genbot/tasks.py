@@ -180,61 +180,77 @@ def run_tasks(fn: Callable[[Job], Row], jobs: Sequence[Job], res: StageResources
         rows.extend([None] * len(follow))
         queue.extendleft(reversed(range(len(jobs) - len(follow), len(jobs))))
 
-    workers = min(res.workers, len(jobs))
     stopped: list[Job] = []
-    graceful_stop = False
+    workers = min(res.workers, len(jobs))
     if res.executor == "ray":
         with ray_session(res, num_cpus):
             _run_ray(fn, jobs, queue, res, finish)
+        graceful_stop = False
     elif workers <= 1:
-        with _stop_on_signal(graceful, {}) as stopping:
-            while queue and not stopping():
-                i = queue.popleft()
-                try:
-                    row = guarded(fn, jobs[i])
-                except KeyboardInterrupt:  # the job took the signal itself (an expert saves first)
-                    if not graceful:
-                        raise
-                    stopped.append(jobs[i])
-                    break
-                finish(i, row)
-            graceful_stop = graceful and (stopping() or bool(stopped))
+        graceful_stop = _run_here(fn, jobs, queue, finish, graceful, stopped)
     else:
-        # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
-        # No more jobs in the pool than workers, so a follow-up is next in line, not behind the queue.
-        ignoring = graceful and _main_thread()
-        previous = signal.signal(STOP_SIGNAL, signal.SIG_IGN) if ignoring else None
-        try:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                     initializer=pool_worker, initargs=(pool_threads(workers), graceful)) as pool, \
-                    _stop_on_signal(graceful, pool._processes) as stopping:  # the executor's {pid: process}
-                running: dict[Any, int] = {}
-                while running or (queue and not stopping()):
-                    while queue and not stopping() and len(running) < workers:
-                        i = queue.popleft()
-                        running[pool.submit(pooled, fn, jobs[i])] = i
-                    done, _ = wait(running, timeout=1.0 if graceful else None, return_when=FIRST_COMPLETED)
-                    if stopping():  # again each second: a worker still starting ignored the first
-                        _signal_all(pool._processes, STOP_SIGNAL)
-                    for future in sorted(done, key=running.__getitem__):
-                        i = running.pop(future)
-                        try:
-                            row = future.result()
-                        except KeyboardInterrupt:  # told to stop: it saved what it had, or never started
-                            if not graceful:
-                                raise
-                            stopped.append(jobs[i])
-                            continue
-                        finish(i, row)
-                graceful_stop = graceful and (stopping() or bool(stopped))
-        finally:
-            if ignoring:
-                signal.signal(STOP_SIGNAL, previous)
+        graceful_stop = _run_pool(fn, jobs, queue, finish, graceful, stopped, workers)
     if graceful_stop:
         raise Stopped(stopped) from (errors[0] if errors else None)
     if errors:
         raise errors[0]
     return [r for r in rows if r is not None]
+
+
+def _outcome(get: Callable[[], Row], graceful: bool) -> Row | None:
+    """A job's row, or None where it stopped on a graceful stop's signal (having saved what it had)."""
+    try:
+        return get()
+    except KeyboardInterrupt:
+        if not graceful:
+            raise
+        return None
+
+
+def _run_here(fn: Callable[[Job], Row], jobs: list[Job], queue: deque[int], finish: Callable[[int, Row], None],
+              graceful: bool, stopped: list[Job]) -> bool:
+    """The queue in this process, one job after another; whether a graceful stop ended it."""
+    with _stop_on_signal(graceful, {}) as stopping:
+        while queue and not stopping():
+            i = queue.popleft()
+            row = _outcome(lambda: guarded(fn, jobs[i]), graceful)  # an expert takes the signal itself
+            if row is None:
+                stopped.append(jobs[i])
+                break
+            finish(i, row)
+        return graceful and (stopping() or bool(stopped))
+
+
+def _run_pool(fn: Callable[[Job], Row], jobs: list[Job], queue: deque[int], finish: Callable[[int, Row], None],
+              graceful: bool, stopped: list[Job], workers: int) -> bool:
+    """The queue on a local pool of `workers` processes; whether a graceful stop ended it. No more
+    jobs in the pool than workers, so a follow-up is next in line, not behind the queue."""
+    ignoring = graceful and _main_thread()
+    previous = signal.signal(STOP_SIGNAL, signal.SIG_IGN) if ignoring else None
+    try:
+        # spawn, not fork: a forked child of a process with live torch/Ray/Warp threads can deadlock.
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=pool_worker, initargs=(pool_threads(workers), graceful)) as pool, \
+                _stop_on_signal(graceful, pool._processes) as stopping:  # the executor's {pid: process}
+            running: dict[Any, int] = {}
+            while running or (queue and not stopping()):
+                while queue and not stopping() and len(running) < workers:
+                    i = queue.popleft()
+                    running[pool.submit(pooled, fn, jobs[i])] = i
+                done, _ = wait(running, timeout=1.0 if graceful else None, return_when=FIRST_COMPLETED)
+                if stopping():  # again each second: a worker still starting ignored the first
+                    _signal_all(pool._processes, STOP_SIGNAL)
+                for future in sorted(done, key=running.__getitem__):
+                    i = running.pop(future)
+                    row = _outcome(future.result, graceful)  # None: told to stop, it saved or never started
+                    if row is None:
+                        stopped.append(jobs[i])
+                    else:
+                        finish(i, row)
+            return graceful and (stopping() or bool(stopped))
+    finally:
+        if ignoring:
+            signal.signal(STOP_SIGNAL, previous)
 
 
 def _signal_all(workers: dict[int, Any], signum: int) -> None:
