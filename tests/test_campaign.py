@@ -105,6 +105,27 @@ def test_the_gate_is_read_by_knee_count_and_by_the_curriculum_training_reached()
     assert gate_by_knees(experts[:2]) == " Passed of trained by knee count: 1: 1 of 1, 3: 1 of 1."  # nobody below: no spans
 
 
+def test_the_report_tells_a_below_gate_expert_with_its_second_chance_to_come_from_a_final_one():
+    from types import SimpleNamespace
+
+    from genbot.study.campaign_report import markdown, summarize
+
+    plan = CountPlan(**{**MINI, "train": [11, 179, 274], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1,
+                        "gate": 20.0, "expert_iterations": 1000, "expert_extend_to": 2500})
+
+    def entry(ret: float, iterations: int):
+        return SimpleNamespace(id="", data={"evaluation": {"mean_return": ret, "stderr": 0.5, "fall_fraction": 0.1},
+                                            "iterations": iterations, "config": {}})
+
+    experts = {"quadruped/0011": entry(25.0, 1000), "quadruped/0179": entry(14.0, 1000), "quadruped/0274": entry(18.0, 2500)}
+    summary = summarize(plan, experts, ["quadruped/0011"], [], [], {}, None)
+    assert summary["gate"]["to_come"] == 1
+    text = markdown(summary)
+    assert "1 at or above the gate of 20/60 (pass rate 0.33; 1 below it with its second chance to come)" in text
+    assert "1 of 3 experts passed the gate of 20/60; 1 below it with its second chance to come;" in text
+    assert "| no (below the gate; second chance to come) |" in text and text.count("| no (below the gate) |") == 1
+
+
 def test_knee_counts_shown_in_training_are_compared_within_a_count():
     from types import SimpleNamespace
 

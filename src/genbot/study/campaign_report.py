@@ -115,7 +115,9 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
                     "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
                     "precision": e.data["config"].get("precision"), "final_curriculum": e.data.get("final_curriculum"),
-                    "passed": e.data["evaluation"]["mean_return"] >= plan.gate, "in_pool": r in passed}
+                    "passed": e.data["evaluation"]["mean_return"] >= plan.gate, "in_pool": r in passed,
+                    "second_chance_to_come": (e.data["evaluation"]["mean_return"] < plan.gate and plan.expert_extend_to is not None
+                                              and e.data["iterations"] < plan.expert_extend_to)}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
@@ -164,7 +166,8 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     return {
         "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
         "gate": {"threshold": plan.gate, "trained": len(experts), "passed": gate_passed,
-                 "pass_rate": gate_passed / len(experts) if experts else None, "pool": len(passed)},
+                 "pass_rate": gate_passed / len(experts) if experts else None, "pool": len(passed),
+                 "to_come": sum(e["second_chance_to_come"] for e in expert_rows)},
         "expert_ceiling": ceiling, "zero_action": zero, "points": points, "data_curve": data_curve, "students": rows,
         "own_robot_ratio": float(np.mean(own)) if own else None, "fit": fit, "verdict": verdict(fit, counts, len(passed)),
         "largest_over_ceiling": float(matrices[largest].mean() / ceiling) if largest and ceiling else None,
@@ -191,6 +194,21 @@ def gate_by_knees(experts: list[dict[str, Any]]) -> str:
     return line
 
 
+def _to_come(gate: dict[str, Any]) -> str:
+    """The pass rate's caveat: below-gate experts whose second chance is still to come count as
+    not passed until it has run."""
+    n = gate.get("to_come", 0)
+    return f"; {n} below it with {'its' if n == 1 else 'their'} second chance to come" if n else ""
+
+
+def _in_curve(expert: dict[str, Any]) -> str:
+    if expert["in_pool"]:
+        return "yes"
+    if expert["passed"]:
+        return "no (beyond the pool)"
+    return "no (below the gate; second chance to come)" if expert.get("second_chance_to_come") else "no (below the gate)"
+
+
 def _pool_name(gate: dict[str, Any]) -> str | None:
     """How the report names the experts a curve trains on where they are fewer than the passed ones
     (a `--max-pool` run), else None."""
@@ -205,7 +223,8 @@ def diagnosis(summary: dict[str, Any]) -> list[str]:
     gate, points, out = summary["gate"], summary["points"], []
     if gate["trained"]:
         pool = _pool_name(gate) or "the passed experts"
-        out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60; "
+        out.append(f"Expert quality: {gate['passed']} of {gate['trained']} experts passed the gate of {gate['threshold']:g}/60"
+                   f"{_to_come(gate)}; "
                    f"{pool} average {_f(summary['expert_ceiling'])} on their own robots.{gate_by_knees(summary['experts'])}")
     spread = [p["seed_std"] for p in points if p["seeds"] > 1]
     steps = [b["mean_return"] - a["mean_return"] for a, b in zip(points, points[1:])]
@@ -367,7 +386,7 @@ def markdown(summary: dict[str, Any]) -> str:
              f"- Experts: {gate['trained']} trained of the plan's {len(plan['train'])}"
              + (f" in its order ({len(summary['beyond_prefix'])} more after the first missing one, unused)" if summary["beyond_prefix"] else "")
              + f", {gate['passed']} at or above the gate "
-             f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}); {pool} mean on their own robots (the ceiling) "
+             f"of {gate['threshold']:g}/60 (pass rate {_f(gate['pass_rate'])}{_to_come(gate)}); {pool} mean on their own robots (the ceiling) "
              f"{_f(summary['expert_ceiling'])}.",
              _compute_line(summary),
              f"- Zero action (nominal pose) on the {len(plan['test'])} test robots: {_f(summary['zero_action'])}.",
@@ -404,8 +423,7 @@ def markdown(summary: dict[str, Any]) -> str:
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {e['robot']} | {e['knees']} | {e['limit']} | {e['geometry']} | {e['iterations']} | {_precision(e['precision'])} | "
               f"{_f(e['train_hours'], 1)} | {_f(e['final_curriculum'])} | {e['mean_return']:.2f} | "
-              f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {'yes' if e['in_pool'] else 'no (beyond the pool)' if e['passed'] else 'no (below the gate)'} |"
-              for e in summary["experts"]]
+              f"{e['stderr']:.2f} | {e['fall_fraction']:.0%} | {_in_curve(e)} |" for e in summary["experts"]]
     if summary["beyond_prefix"]:
         lines += ["", f"In the zoo but after the first missing expert of the plan's order (unused): {', '.join(summary['beyond_prefix'])}."]
     keys = _count_keys(summary["per_robot"][0]) if summary["per_robot"] else []
