@@ -240,7 +240,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     r = genbot("study", "plan.json", *common, "--out", "report", *transfer, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = json.loads((tmp_path / "report/results.json").read_text())
-    assert summary["gate"] == {"threshold": -100, "trained": 2, "passed": 2, "pass_rate": 1.0, "pool": 2}
+    assert summary["gate"] == {"threshold": -100, "trained": 2, "passed": 2, "pass_rate": 1.0, "pool": 2, "to_come": 0}
     assert [p["count"] for p in summary["points"]] == [1, 2] and summary["points"][0]["seeds"] == 2
     assert set(summary["data_curve"]) == {"1", "2"} and summary["zero_action"] is not None
     students = {s["student"] for s in summary["students"]}
