@@ -167,10 +167,10 @@ def _in_zoo(root: Path, rid: str) -> bool:
 
 def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     """Whether the zoo's expert for `rid` is below the gate with its second chance still to come."""
-    if plan.expert_extend_to is None or not _in_zoo(root, rid):
+    if not _in_zoo(root, rid):
         return False
     entry = store.get(store.expert_id(rid), root)
-    return expert_return(entry) < plan.gate and int(entry.data["iterations"]) < plan.expert_extend_to
+    return plan.second_chance_to_come(expert_return(entry), int(entry.data["iterations"]))
 
 
 def _furthest_state(plan: CountPlan, root: Path, rid: str) -> str | None:

@@ -116,8 +116,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
                     "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
                     "precision": e.data["config"].get("precision"), "final_curriculum": e.data.get("final_curriculum"),
                     "passed": e.data["evaluation"]["mean_return"] >= plan.gate, "in_pool": r in passed,
-                    "second_chance_to_come": (e.data["evaluation"]["mean_return"] < plan.gate and plan.expert_extend_to is not None
-                                              and e.data["iterations"] < plan.expert_extend_to)}
+                    "second_chance_to_come": plan.second_chance_to_come(e.data["evaluation"]["mean_return"], e.data["iterations"])}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}
     rows, matrices, data_curve = [], {}, {}
@@ -197,7 +196,7 @@ def gate_by_knees(experts: list[dict[str, Any]]) -> str:
 def _to_come(gate: dict[str, Any]) -> str:
     """The pass rate's caveat: below-gate experts whose second chance is still to come count as
     not passed until it has run."""
-    n = gate.get("to_come", 0)
+    n = gate["to_come"]
     return f"; {n} below it with {'its' if n == 1 else 'their'} second chance to come" if n else ""
 
 
@@ -206,7 +205,7 @@ def _in_curve(expert: dict[str, Any]) -> str:
         return "yes"
     if expert["passed"]:
         return "no (beyond the pool)"
-    return "no (below the gate; second chance to come)" if expert.get("second_chance_to_come") else "no (below the gate)"
+    return "no (below the gate; second chance to come)" if expert["second_chance_to_come"] else "no (below the gate)"
 
 
 def _pool_name(gate: dict[str, Any]) -> str | None:

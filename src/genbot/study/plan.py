@@ -192,6 +192,12 @@ class CountPlan:
     resources: Resources = Resources()
     """Where each stage runs (`genbot.resources`); the CLI's --backend, --device, --executor, ... go over it."""
 
+    def second_chance_to_come(self, mean_return: float, iterations: int) -> bool:
+        """Whether an expert at `mean_return` after `iterations` is below the gate with its second
+        chance (on to `expert_extend_to`) still to come: what the campaign trains next and the
+        report counts apart from the final failures."""
+        return self.expert_extend_to is not None and mean_return < self.gate and iterations < self.expert_extend_to
+
     def __post_init__(self) -> None:
         def fail(field_name: str, value: Any, expected: str) -> None:
             raise GenbotError(f"plan {self.name}: {field_name} {value!r}: expected {expected}")
