@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from genbot.host import machine_line
-from genbot.study.campaign import expert_return
-from genbot.study.campaign_report import bootstrap
+from genbot.study.campaign.experts import expert_return
+from genbot.study.campaign.report import bootstrap
 from genbot.zoo import store
 
 ROOT = Path(__file__).resolve().parents[1]

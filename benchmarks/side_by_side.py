@@ -79,7 +79,7 @@ def students(cores: int) -> dict:
 
 def evaluations(policy: str, robots: int, cores: int) -> dict:
     from genbot.resources import StageResources
-    from genbot.study.campaign import protocol
+    from genbot.study.campaign.evaluation import protocol
     from genbot.study.jobs import EvaluateTask, evaluate_task
     from genbot.study.plan import COUNT_PLANS
     from genbot.tasks import run_tasks

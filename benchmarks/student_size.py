@@ -1,6 +1,6 @@
 """Benchmark: the `cpu` URMA against the paper-size URMA as the CPU study's student (issue 26).
 
-Both students are made by the study's own code (`study.campaign.train_students`) from the same
+Both students are made by the study's own code (`study.campaign.students.train_students`) from the same
 demonstrations of the given zoo experts, with the `cpu-quadruped` plan's schedule (collection,
 offline distillation, seed) and evaluated under its protocol on its 24 test quadrupeds and on the
 experts' own robots; only the plan's `model` differs. Prints, per size: distillation wall time and
@@ -30,7 +30,9 @@ import numpy as np
 from genbot.generate.variants import RobotId
 from genbot.host import machine_line
 from genbot.io import read_json
-from genbot.study.campaign import CurveStudent, distill_epochs, expert_return, schedule_mismatch, stored_students, train_students
+from genbot.study.campaign.design import CurveStudent, distill_epochs, schedule_mismatch
+from genbot.study.campaign.experts import expert_return
+from genbot.study.campaign.students import stored_students, train_students
 from genbot.study.layout import StudyLayout
 from genbot.study.plan import COUNT_PLANS, CountPlan
 from genbot.zoo import store

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from genbot.errors import GenbotError
-from genbot.study.campaign import CurveStudent, design, distill_config, draw_subsets, schedule_mismatch, tidy_states, training_order
-from genbot.study.campaign_report import bootstrap, by_trait, gate_by_knees, shown_knees, verdict
+from genbot.study.campaign.design import CurveStudent, design, distill_config, draw_subsets, schedule_mismatch, training_order
+from genbot.study.campaign.experts import tidy_states
+from genbot.study.campaign.report import bootstrap, by_trait, gate_by_knees, shown_knees, verdict
 from genbot.study.plan import COUNT_PLANS, CountPlan, load_plan
 
 from conftest import ROBOTS
@@ -108,7 +109,7 @@ def test_the_gate_is_read_by_knee_count_and_by_the_curriculum_training_reached()
 def test_the_report_tells_a_below_gate_expert_with_its_second_chance_to_come_from_a_final_one():
     from types import SimpleNamespace
 
-    from genbot.study.campaign_report import markdown, summarize
+    from genbot.study.campaign.report import markdown, summarize
 
     plan = CountPlan(**{**MINI, "train": [11, 179, 274], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1,
                         "gate": 20.0, "expert_iterations": 1000, "expert_extend_to": 2500})
@@ -144,7 +145,7 @@ def test_knee_counts_shown_in_training_are_compared_within_a_count():
 def test_a_student_with_little_data_trains_until_it_has_seen_the_floor_of_one_robots_data():
     """Two epochs at least, and at least five passes' worth of one robot's demonstrations: the 1- and
     2-robot C2 students and C8's students (one robot's data volume) train longer."""
-    from genbot.study.campaign import distill_epochs
+    from genbot.study.campaign.design import distill_epochs
 
     plan, robots = COUNT_PLANS["cpu-quadruped"], tuple(f"quadruped/{i:04d}" for i in range(12))
     c2 = {n: distill_epochs(plan, CurveStudent("C2", n, 0, robots[:n])) for n in (1, 2, 3, 12)}
@@ -175,7 +176,7 @@ def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
 def test_second_chances_come_first_nearest_the_gate_then_first_passes(tmp_path):
     """The zoo holds /11 (5.0) and /179 (19.8) below the gate of 20 after 2 of 4 iterations, /25 done
     at 4 iterations (3.0, no chance left) and /88 above the gate; /127 and /195 are missing."""
-    from genbot.study.campaign import training_queue
+    from genbot.study.campaign.experts import training_queue
 
     plan = CountPlan(**{**MINI, "train": [11, 179, 25, 88, 127, 195], "gate": 20, "expert_iterations": 2, "expert_extend_to": 4})
     for index, ret, iterations in ((11, 5.0, 2), (179, 19.8, 2), (25, 3.0, 4), (88, 25.0, 2)):
@@ -195,7 +196,7 @@ def test_only_seed_0_of_the_largest_counts_c2_students_keeps_its_onnx(tmp_path):
     from genbot.io import atomic_torch_save
     from genbot.policy.config import URMA_PRESETS
     from genbot.policy.urma import URMA
-    from genbot.study.campaign import drop_stale_onnx
+    from genbot.study.campaign.students import drop_stale_onnx
     from genbot.zoo import store
 
     model = URMA(URMA_PRESETS["tiny"])
@@ -253,7 +254,7 @@ def test_campaign_trains_into_the_zoo_and_rebuilds_the_report_from_it(tmp_path):
     assert set(rows) == {"n01-s0", "n01-s1", "n02-s0", "data-n02"} and len({r["pid"] for r in rows.values()}) == 3
     assert rows["data-n02"]["started"] < rows["n02-s0"]["started"] + rows["n02-s0"]["seconds"]
     assert all(r["status"].endswith("evaluations run, the rest kept") for r in rows.values())
-    from genbot.study.campaign import robots_of, stored_students  # what a later design keeps: every stored student's robots
+    from genbot.study.campaign.students import robots_of, stored_students  # what a later design keeps: every stored student's robots
 
     kept = robots_of(stored_students(load_plan(str(tmp_path / "plan.json")), tmp_path / "zoo"))
     assert kept == {"n01-s0": ("quadruped/0011",), "n01-s1": ("quadruped/0179",), "n02-s0": ("quadruped/0011", "quadruped/0179"),
@@ -477,7 +478,8 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     from genbot.generate.importer import import_robot
     from genbot.io import read_json
     from genbot.resources import StageResources
-    from genbot.study.campaign import _furthest_state, run_campaign
+    from genbot.study.campaign.experts import furthest_state
+    from genbot.study.campaign import run_campaign
     from genbot.zoo import store
 
     plan = CountPlan(**{**MINI, "train": [11], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 1e9,
@@ -504,7 +506,7 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
     (other / "config.json").write_text(json.dumps(config))
     assert "superseded" not in store.add_unfinished(other, zoo).data
     assert store.STATE_FILE in store.get("expert/quadruped/0011", zoo).data["files"]
-    assert _furthest_state(plan, zoo, "quadruped/0011") == "expert/quadruped/0011"  # not another seed's run, though further
+    assert furthest_state(plan, zoo, "quadruped/0011") == "expert/quadruped/0011"  # not another seed's run, though further
     unfinished = store.add_unfinished(run, zoo)
     assert unfinished.data["iterations"] == 4 and unfinished.data["superseded"] == "expert/quadruped/0011/state.safetensors"
     expert = store.get("expert/quadruped/0011", zoo)  # its own state at 2 is superseded: one 5 MB state per robot
@@ -528,7 +530,7 @@ def test_a_stopped_second_chance_goes_on_from_where_it_stopped(tmp_path):
 
 
 def test_the_report_says_when_students_trained_for_different_epochs():
-    from genbot.study.campaign_report import diagnosis
+    from genbot.study.campaign.report import diagnosis
 
     def student(curve, count, epochs):
         return {"curve": curve, "count": count, "epochs": epochs, "robots": [f"quadruped/{i:04d}" for i in range(count)],
