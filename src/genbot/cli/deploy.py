@@ -45,7 +45,8 @@ def cmd_deploy_sim(args: argparse.Namespace) -> None:
     print(json.dumps({**report.summary(), "final_trunk_height": sim.trunk_height}))
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "transfer", help="zero-shot evaluation of a policy on a URDF/MJCF robot")
     p.add_argument("policy", help="zoo id, checkpoint, run folder or weights file")
     p.add_argument("--robot", required=True, help="URDF, MJCF or CLASS/INDEX")

@@ -126,7 +126,8 @@ def cmd_play(args: argparse.Namespace) -> None:
     print(f"video: {out}")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "train-expert", help="train one robot's PPO expert (rsl-rl)")
     p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
     p.add_argument("--preset", default="cpu", help="paper (Table 3), cpu (512 envs, sized for 2 cores) or gpu (Table 3 on MuJoCo Warp, bf16 where native)")

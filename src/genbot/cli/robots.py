@@ -131,7 +131,8 @@ def cmd_view(args: argparse.Namespace) -> None:
     viewer.run(args.seconds)
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "generate", help="build GenBot-1K (MJCF + URDF + metadata) into a folder")
     p.add_argument("out", type=Path)
     p.add_argument("--jobs", type=POSITIVE, default=None, help="worker processes (default: all cores)")

@@ -133,7 +133,8 @@ def cmd_latents(args: argparse.Namespace) -> None:
     print("\n".join(str(p) for p in paths))
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "collect", help="roll out an expert and write its demonstrations (HDF5)")
     p.add_argument("expert", help="zoo id, expert checkpoint, run folder or actor file")
     p.add_argument("--robot", help="robot (default: the one the expert was trained on)")

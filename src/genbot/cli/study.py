@@ -121,7 +121,8 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
     console.print(f"[bold]done[/]. report {out / 'study' / 'report.md'}; ONNX policy {onnx_path}; latents {figures[0].parent}")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "study", help="run a scaling-study plan end to end (resumable)")
     p.add_argument("plan", help="paper, tiny, cpu-quadruped, or a plan JSON file")
     p.add_argument("--out", type=Path, help="report folder (default: runs/study; count plans: results/PLAN)")

@@ -10,6 +10,7 @@ from pathlib import Path
 from genbot.cli.args import command
 from genbot.cli.console import rich_console
 from genbot.errors import GenbotError
+from genbot.zoo.store import default_root
 
 
 def cmd_zoo_list(args: argparse.Namespace) -> None:
@@ -78,10 +79,10 @@ def cmd_zoo_add_student(args: argparse.Namespace) -> None:
     print(f"{e.id}: {len(e.data['robots'])} training robots -> {e.folder}")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
+    """This module's subcommands, on the `genbot` parser's `sub`."""
     p = command(sub, "zoo", help="the model zoo: pretrained experts and students kept in the repository")
     zoo = p.add_subparsers(dest="zoo_command", required=True)
-    from genbot.zoo.store import default_root
 
     def zoo_parser(name: str, help: str) -> argparse.ArgumentParser:
         q = command(zoo, name, help=help)
