@@ -127,6 +127,23 @@ def test_the_report_tells_a_below_gate_expert_with_its_second_chance_to_come_fro
     assert "| no (below the gate; second chance to come) |" in text and text.count("| no (below the gate) |") == 1
 
 
+def test_the_report_holds_each_of_the_plans_floors_against_its_figure():
+    from types import SimpleNamespace
+
+    from genbot.study.campaign.report import markdown, summarize
+
+    plan = CountPlan(**{**MINI, "train": [11, 179], "test": [8], "counts": [1], "data_counts": [1], "seeds": 1, "gate": 20.0,
+                        "targets": {"pass_rate": 0.5, "own_robot_ratio": 0.8}})
+    experts = {r: SimpleNamespace(id="", data={"evaluation": {"mean_return": ret, "stderr": 0.5, "fall_fraction": 0.1}, "iterations": 1000,
+                                               "config": {}}) for r, ret in (("quadruped/0011", 25.0), ("quadruped/0179", 14.0))}
+    summary = summarize(plan, experts, ["quadruped/0011"], [], [], {}, None)  # no student yet: its figures are not measured
+    assert [(r["target"], r["measured"], r["holds"]) for r in summary["targets"]] == [("pass_rate", 0.5, True), ("own_robot_ratio", None, False)]
+    text = markdown(summary)
+    assert "| experts at or above the gate, as a share of those trained | 0.5 | 0.50 | yes |" in text
+    assert "| students on their own training robots, x their experts' return (mean over C2 students) | 0.8 | - | not yet measured |" in text
+    assert summarize(replace(plan, targets={"pass_rate": 0.51}), experts, ["quadruped/0011"], [], [], {}, None)["targets"][0]["holds"] is False
+
+
 def test_knee_counts_shown_in_training_are_compared_within_a_count():
     from types import SimpleNamespace
 

@@ -13,7 +13,7 @@ cores; a user plan is a JSON file with the same fields (unknown keys are an erro
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -133,6 +133,16 @@ class Plan:
         return asdict(self)
 
 
+TARGETS: dict[str, str] = {
+    "pass_rate": "experts at or above the gate, as a share of those trained",
+    "own_robot_ratio": "students on their own training robots, x their experts' return (mean over C2 students)",
+    "largest_over_ceiling": "the largest student on the test robots, x the experts' ceiling",
+    "margin_low": "largest minus smallest robot count on the test robots: the lower end of its 95 % interval",
+    "b_low": "the exponent b of y = a n^b: the lower end of its 95 % interval",
+}
+"""The report's figures a count plan can set a floor for (`CountPlan.targets`), and what each is."""
+
+
 @dataclass(frozen=True)
 class CountPlan:
     """An in-class curve over the number of training robots, built up expert by expert on a zoo
@@ -191,6 +201,12 @@ class CountPlan:
     seed: int = 0
     resources: Resources = Resources()
     """Where each stage runs (`genbot.resources`); the CLI's --backend, --device, --executor, ... go over it."""
+    targets: dict[str, float] = field(default_factory=lambda: {"pass_rate": 0.8, "own_robot_ratio": 0.8, "largest_over_ceiling": 0.6,
+                                                               "margin_low": 0.0, "b_low": 0.0})
+    """What the study sets out to show, as floors on the report's figures (`TARGETS`); the report says
+    which hold. These are issue 25's: 80 % of the experts pass, students keep 0.8x of their experts on
+    their own robots, the largest (24 robots) reaches 0.6x of the experts' ceiling on robots it never
+    saw, and it beats the 1-robot students, and the exponent exceeds zero, beyond their 95 % intervals."""
 
     def second_chance_to_come(self, mean_return: float, iterations: int) -> bool:
         """Whether an expert at `mean_return` after `iterations` is below the gate with its second
@@ -247,6 +263,9 @@ class CountPlan:
             fail("model", self.model, f"one of {', '.join(URMA_PRESETS)}")
         if self.distill_mode not in ("per-robot", "mixed"):
             fail("distill_mode", self.distill_mode, "per-robot or mixed")
+        if not isinstance(self.targets, dict) or any(k not in TARGETS or not isinstance(v, (int, float)) or isinstance(v, bool)
+                                                     or v != v for k, v in self.targets.items()):
+            fail("targets", self.targets, f"an object of floors (numbers) for any of {', '.join(TARGETS)}")
 
     def robot_ids(self, indices: tuple[int, ...] | list[int]) -> list[str]:
         return [str(RobotId(self.robot_class, i)) for i in indices]

@@ -19,6 +19,7 @@ import numpy as np
 
 from genbot.generate.variants import parse_id
 from genbot.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from genbot.study.plan import TARGETS
 from genbot.study.report import fit_power_law
 
 BOOTSTRAP = 1000
@@ -162,7 +163,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
     own = [r["own_ratio"] for r in rows if r["curve"] == "C2"]
     traits = [_robot_traits(r) for r in passed]
     gate_passed = sum(e["passed"] for e in expert_rows)
-    return {
+    summary = {
         "plan": plan.to_dict(), "experts": expert_rows, "beyond_prefix": beyond,
         "gate": {"threshold": plan.gate, "trained": len(experts), "passed": gate_passed,
                  "pass_rate": gate_passed / len(experts) if experts else None, "pool": len(passed),
@@ -173,6 +174,24 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
         "per_robot": per_robot, "by_trait": by_trait(per_robot, traits), "shown_knees": shown_knees(students, entries, tests),
         "protocol": base["protocol"] if base else None,
     }
+    summary["targets"] = targets(summary, plan.targets)
+    return summary
+
+
+def targets(summary: dict[str, Any], floors: dict[str, float]) -> list[dict[str, Any]]:
+    """Each of the plan's floors (`CountPlan.targets`) against the figure it names: measured (None
+    where the zoo cannot give it yet) and whether it holds."""
+    fit = summary["fit"]
+    measured = {"pass_rate": summary["gate"]["pass_rate"], "own_robot_ratio": summary["own_robot_ratio"],
+                "largest_over_ceiling": summary["largest_over_ceiling"],
+                "margin_low": fit["margin_ci95"][0] if fit["margin_ci95"] else None, "b_low": fit["b_ci95"][0] if fit["b_ci95"] else None}
+    largest = summary["points"][-1]["count"] if summary["points"] else None
+    rows = []
+    for name, floor in floors.items():
+        what = TARGETS[name] + (f" ({largest} training robots)" if name == "largest_over_ceiling" and largest else "")
+        value = measured[name]
+        rows.append({"target": name, "what": what, "floor": floor, "measured": value, "holds": value is not None and value >= floor})
+    return rows
 
 
 def _span(values: list[float]) -> str:
@@ -376,6 +395,15 @@ def _f(value: float | None, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _targets_table(rows: list[dict[str, Any]]) -> list[str]:
+    if not rows:
+        return []
+    lines = ["## Targets", "", "| figure | floor | measured | holds |", "|---|---|---|---|"]
+    lines += [f"| {r['what']} | {r['floor']:g} | {_f(r['measured'], 3 if r['target'] == 'b_low' else 2)} | "
+              f"{'yes' if r['holds'] else 'no' if r['measured'] is not None else 'not yet measured'} |" for r in rows]
+    return [*lines, ""]
+
+
 def markdown(summary: dict[str, Any]) -> str:
     plan, gate, fit = summary["plan"], summary["gate"], summary["fit"]
     causes = diagnosis(summary)
@@ -397,6 +425,7 @@ def markdown(summary: dict[str, Any]) -> str:
              + (f", b's 95 % interval [{fit['b_ci95'][0]:.3f}, {fit['b_ci95'][1]:.3f}]" if fit["b_ci95"] else "")
              + f" ({BOOTSTRAP} bootstrap draws over test robots and seeds).",
              "", f"Protocol: {summary['protocol']}." if summary["protocol"] else "", "",
+             *_targets_table(summary["targets"]),
              *(["## Reading the result", "", *[f"- {line}" for line in causes], ""] if causes else []),
              "## The curve (C2)", "", "| robots | seeds | mean test return | sd over seeds | per seed |", "|---|---|---|---|---|"]
     lines += [f"| {p['count']} | {p['seeds']} | {p['mean_return']:.2f} | {p['seed_std']:.2f} | {', '.join(f'{v:.2f}' for v in p['per_seed'])} |"
