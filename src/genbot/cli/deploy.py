@@ -40,8 +40,8 @@ def cmd_deploy_sim(args: argparse.Namespace) -> None:
     robot = robot_from(args.robot, args)
     sim = SimulatedRobot(robot)
     loop = ControlLoop(sim, OnnxPolicyRunner(args.onnx), robot, max_speed=args.max_speed)
-    command = np.array([args.vx, 0.0, 0.0])
-    report = loop.run(args.seconds, lambda t: command, realtime=not args.fast)
+    velocity = np.array([args.vx, 0.0, 0.0])
+    report = loop.run(args.seconds, lambda t: velocity, realtime=not args.fast)
     print(json.dumps({**report.summary(), "final_trunk_height": sim.trunk_height}))
 
 

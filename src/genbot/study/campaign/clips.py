@@ -8,7 +8,7 @@ from typing import Any
 
 from genbot.generate.importer import import_robot
 from genbot.io import atomic_write_json, read_json
-from genbot.study.campaign.evaluation import record
+from genbot.study.campaign.evaluation import kept_summary
 from genbot.study.layout import slug
 from genbot.study.plan import CountPlan
 from genbot.zoo import store
@@ -56,7 +56,7 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
             policy = policy or URMAPolicy(entries[name].weights)
             r = transfer(policy, import_robot(str(file)), Path(file).name, max_speed=TRANSFER_SPEED, num_envs=plan.eval_envs,
                          seed=plan.seed + 1)
-            atomic_write_json(record, {"robot": Path(file).name, "max_speed": TRANSFER_SPEED, **record(r)})
+            atomic_write_json(record, {"robot": Path(file).name, "max_speed": TRANSFER_SPEED, **kept_summary(r)})
         picks.append((f"transfer, zero-shot (commands capped at {TRANSFER_SPEED:g} m/s)", str(file), read_json(record)["mean_return"]))
     made = []
     for label, robot, mean_return in picks:

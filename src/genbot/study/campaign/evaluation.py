@@ -19,7 +19,7 @@ RECORD = ("mean_return", "std_return", "fall_fraction", "mean_length")
 """What an evaluation keeps of its summary, in the zoo's entries and the report."""
 
 
-def record(result) -> dict[str, float]:
+def kept_summary(result) -> dict[str, float]:
     s = result.summary()
     return {k: s[k] for k in RECORD}
 

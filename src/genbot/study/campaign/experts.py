@@ -37,14 +37,14 @@ def expert_return(entry: store.Entry) -> float:
     return float(entry.data["evaluation"]["mean_return"])
 
 
-def in_zoo(root: Path, rid: str) -> bool:
+def _in_zoo(root: Path, rid: str) -> bool:
     """Whether the zoo holds an expert entry for `rid`."""
     return store.has(store.expert_id(rid), root)
 
 
-def extendable(plan: CountPlan, root: Path, rid: str) -> bool:
+def _extendable(plan: CountPlan, root: Path, rid: str) -> bool:
     """Whether the zoo's expert for `rid` is below the gate with its second chance still to come."""
-    if not in_zoo(root, rid):
+    if not _in_zoo(root, rid):
         return False
     entry = store.get(store.expert_id(rid), root)
     return plan.second_chance_to_come(expert_return(entry), int(entry.data["iterations"]))
@@ -71,8 +71,8 @@ def training_queue(plan: CountPlan, root: Path) -> list[str]:
     first pass, those just below the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a
     first pass of a 3-knee robot passed 1 time in 5."""
     robots = plan.robot_ids(plan.train)
-    below = [r for r in robots if extendable(plan, root, r)]
-    return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not in_zoo(root, r)]
+    below = [r for r in robots if _extendable(plan, root, r)]
+    return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not _in_zoo(root, r)]
 
 
 def tidy_states(plan: CountPlan, root: Path, log: Callable[[str], None]) -> None:
@@ -81,9 +81,9 @@ def tidy_states(plan: CountPlan, root: Path, log: Callable[[str], None]) -> None
     whose target the expert's entry has reached. `train_missing` drops them as each expert lands; a
     kill between storing the entry and the drop leaves them behind."""
     for rid in plan.robot_ids(plan.train):
-        if not in_zoo(root, rid):
+        if not _in_zoo(root, rid):
             continue
-        entry, extendable = store.get(store.expert_id(rid), root), extendable(plan, root, rid)
+        entry, extendable = store.get(store.expert_id(rid), root), _extendable(plan, root, rid)
         if store.STATE_FILE in entry.data["files"] and not extendable:
             store.drop_file(entry.id, store.STATE_FILE, root)
             log(f"  {entry.id}: its training state dropped (no second chance to come)")
@@ -122,7 +122,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")
 
     def second_chance(row: dict[str, Any]) -> int | None:
-        if row["robot"] not in missing or row["status"].startswith("failed") or not extendable(plan, root, row["robot"]):
+        if row["robot"] not in missing or row["status"].startswith("failed") or not _extendable(plan, root, row["robot"]):
             return None
         log(f"  {row['robot']}: below the gate; its second chance, to {plan.expert_extend_to} iterations, is next")
         return plan.expert_extend_to
@@ -135,9 +135,9 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         if source := furthest_state(plan, root, r):
             store.restore_run(source, work.expert(r), root)
             log(f"  {source}: training state restored from the zoo")
-        elif in_zoo(root, r):
+        elif _in_zoo(root, r):
             log(f"  {store.expert_id(r)}: the zoo keeps no training state of it; its second chance trains from scratch")
-    missing = [r for r in todo if not in_zoo(root, r)]
+    missing = [r for r in todo if not _in_zoo(root, r)]
     budgets = {r: plan.expert_iterations if r in missing else plan.expert_extend_to for r in todo}
     plain = ", ".join(f"{rid} to {n}" for rid, n in budgets.items())
     log(f"stage 1/4: training {len(budgets)} expert(s) ({plan.expert_preset}, iterations: {plain})")
