@@ -139,8 +139,8 @@ def test_the_report_holds_each_of_the_plans_floors_against_its_figure():
     summary = summarize(plan, experts, ["quadruped/0011"], [], [], {}, None)  # no student yet: its figures are not measured
     assert [(r["target"], r["measured"], r["holds"]) for r in summary["targets"]] == [("pass_rate", 0.5, True), ("own_robot_ratio", None, False)]
     text = markdown(summary)
-    assert "| experts at or above the gate, as a share of those trained | 0.5 | 0.50 | yes |" in text
-    assert "| students on their own training robots, x their experts' return (mean over C2 students) | 0.8 | - | not yet measured |" in text
+    assert "| experts at or above the gate, as a share of those trained | at least 0.5 | 0.50 | yes |" in text
+    assert "| students on their own training robots, x their experts' return (mean over C2 students) | at least 0.8 | - | not yet measured |" in text
     assert summarize(replace(plan, targets={"pass_rate": 0.51}), experts, ["quadruped/0011"], [], [], {}, None)["targets"][0]["holds"] is False
 
 

@@ -11,7 +11,7 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (play, gallery, a study's clips) on headless machines
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from genbot.cli import deploy, experts, robots, students, study, zoo
 from genbot.cli.args import Parser, stage_resources

@@ -13,6 +13,7 @@ cores; a user plan is a JSON file with the same fields (unknown keys are an erro
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -133,14 +134,15 @@ class Plan:
         return asdict(self)
 
 
-TARGETS: dict[str, str] = {
-    "pass_rate": "experts at or above the gate, as a share of those trained",
-    "own_robot_ratio": "students on their own training robots, x their experts' return (mean over C2 students)",
-    "largest_over_ceiling": "the largest student on the test robots, x the experts' ceiling",
-    "margin_low": "largest minus smallest robot count on the test robots: the lower end of its 95 % interval",
-    "b_low": "the exponent b of y = a n^b: the lower end of its 95 % interval",
+TARGETS: dict[str, tuple[str, str]] = {
+    "pass_rate": ("experts at or above the gate, as a share of those trained", "at least"),
+    "own_robot_ratio": ("students on their own training robots, x their experts' return (mean over C2 students)", "at least"),
+    "largest_over_ceiling": ("the largest student on the test robots, x the experts' ceiling", "at least"),
+    "margin_low": ("largest minus smallest robot count on the test robots: the lower end of its 95 % interval", "above"),
+    "b_low": ("the exponent b of y = a n^b: the lower end of its 95 % interval", "above"),
 }
-"""The report's figures a count plan can set a floor for (`CountPlan.targets`), and what each is."""
+"""The report's figures a count plan can set a floor for (`CountPlan.targets`): what each is, and
+whether it must reach its floor or lie above it (an interval's lower end above zero excludes zero)."""
 
 
 @dataclass(frozen=True)
@@ -206,7 +208,8 @@ class CountPlan:
     """What the study sets out to show, as floors on the report's figures (`TARGETS`); the report says
     which hold. These are issue 25's: 80 % of the experts pass, students keep 0.8x of their experts on
     their own robots, the largest (24 robots) reaches 0.6x of the experts' ceiling on robots it never
-    saw, and it beats the 1-robot students, and the exponent exceeds zero, beyond their 95 % intervals."""
+    saw, and it beats the 1-robot students, and the exponent exceeds zero, beyond their 95 % intervals.
+    A plan file's `targets` replaces these: it lists every floor it wants held."""
 
     def second_chance_to_come(self, mean_return: float, iterations: int) -> bool:
         """Whether an expert at `mean_return` after `iterations` is below the gate with its second
@@ -264,8 +267,8 @@ class CountPlan:
         if self.distill_mode not in ("per-robot", "mixed"):
             fail("distill_mode", self.distill_mode, "per-robot or mixed")
         if not isinstance(self.targets, dict) or any(k not in TARGETS or not isinstance(v, (int, float)) or isinstance(v, bool)
-                                                     or v != v for k, v in self.targets.items()):
-            fail("targets", self.targets, f"an object of floors (numbers) for any of {', '.join(TARGETS)}")
+                                                     or not math.isfinite(v) for k, v in self.targets.items()):
+            fail("targets", self.targets, f"an object of finite floors for any of {', '.join(TARGETS)}")
 
     def robot_ids(self, indices: tuple[int, ...] | list[int]) -> list[str]:
         return [str(RobotId(self.robot_class, i)) for i in indices]

@@ -25,6 +25,8 @@ from genbot.study.report import fit_power_law
 BOOTSTRAP = 1000
 FLAT = 0.1
 UNWALKED = 2.0
+MIN_POINTS = 3
+"""Counts on the curve a trend needs: fewer give no verdict and no measured exponent target."""
 """A test robot on which every C2 student scores below this (of 60) is one no student walks."""
 
 
@@ -67,9 +69,9 @@ def bootstrap(matrices: dict[int, np.ndarray], seed: int) -> dict[str, Any]:
 
 
 def verdict(fit: dict[str, Any], counts: list[int], passed: int) -> str:
-    if len(counts) < 3 or fit["b_ci95"] is None:
+    if len(counts) < MIN_POINTS or fit["b_ci95"] is None:
         return (f"inconclusive: {len(counts)} point(s) on the curve (counts {', '.join(map(str, counts)) or 'none'}) from "
-                f"{passed} passed experts; a trend needs at least 3")
+                f"{passed} passed experts; a trend needs at least {MIN_POINTS}")
     lo, hi = fit["b_ci95"]
     if lo > 0:
         return f"rises: b = {fit['b']:.3f}, 95 % interval [{lo:.3f}, {hi:.3f}] excludes zero"
@@ -182,15 +184,18 @@ def targets(summary: dict[str, Any], floors: dict[str, float]) -> list[dict[str,
     """Each of the plan's floors (`CountPlan.targets`) against the figure it names: measured (None
     where the zoo cannot give it yet) and whether it holds."""
     fit = summary["fit"]
+    trend = len(summary["points"]) >= MIN_POINTS and fit["b_ci95"] is not None  # as `verdict` reads b
     measured = {"pass_rate": summary["gate"]["pass_rate"], "own_robot_ratio": summary["own_robot_ratio"],
                 "largest_over_ceiling": summary["largest_over_ceiling"],
-                "margin_low": fit["margin_ci95"][0] if fit["margin_ci95"] else None, "b_low": fit["b_ci95"][0] if fit["b_ci95"] else None}
+                "margin_low": fit["margin_ci95"][0] if fit["margin_ci95"] else None, "b_low": fit["b_ci95"][0] if trend else None}
     largest = summary["points"][-1]["count"] if summary["points"] else None
     rows = []
     for name, floor in floors.items():
-        what = TARGETS[name] + (f" ({largest} training robots)" if name == "largest_over_ceiling" and largest else "")
+        meaning, comparison = TARGETS[name]
+        what = meaning + (f" ({largest} training robots)" if name == "largest_over_ceiling" and largest else "")
         value = measured[name]
-        rows.append({"target": name, "what": what, "floor": floor, "measured": value, "holds": value is not None and value >= floor})
+        holds = value is not None and (value > floor if comparison == "above" else value >= floor)
+        rows.append({"target": name, "what": what, "comparison": comparison, "floor": floor, "measured": value, "holds": holds})
     return rows
 
 
@@ -398,8 +403,8 @@ def _f(value: float | None, digits: int = 2) -> str:
 def _targets_table(rows: list[dict[str, Any]]) -> list[str]:
     if not rows:
         return []
-    lines = ["## Targets", "", "| figure | floor | measured | holds |", "|---|---|---|---|"]
-    lines += [f"| {r['what']} | {r['floor']:g} | {_f(r['measured'], 3 if r['target'] == 'b_low' else 2)} | "
+    lines = ["## Targets", "", "| figure | target | measured | holds |", "|---|---|---|---|"]
+    lines += [f"| {r['what']} | {r['comparison']} {r['floor']:g} | {_f(r['measured'], 3 if r['target'] == 'b_low' else 2)} | "
               f"{'yes' if r['holds'] else 'no' if r['measured'] is not None else 'not yet measured'} |" for r in rows]
     return [*lines, ""]
 
