@@ -25,9 +25,9 @@ from genbot.study.report import fit_power_law
 BOOTSTRAP = 1000
 FLAT = 0.1
 UNWALKED = 2.0
+"""A test robot on which every C2 student scores below this (of 60) is one no student walks."""
 MIN_POINTS = 3
 """Counts on the curve a trend needs: fewer give no verdict and no measured exponent target."""
-"""A test robot on which every C2 student scores below this (of 60) is one no student walks."""
 
 
 def _robot_traits(rid: str) -> dict[str, Any]:
