@@ -290,7 +290,8 @@ side_by_side_evaluate_2026-12-19.txt), and two students 1.80x the samples per se
 
 COUNT_PLANS: dict[str, CountPlan] = {
     "cpu-quadruped": CountPlan(name="cpu-quadruped", resources=SIDE_BY_SIDE),
-    "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,), resources=SIDE_BY_SIDE),
+    "pipeline": CountPlan(name="pipeline", test=CPU_QUADRUPED_TEST[:4], counts=(1,), seeds=1, data_counts=(1,), resources=SIDE_BY_SIDE,
+                          targets={"own_robot_ratio": 0.8}),
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
@@ -298,7 +299,8 @@ batches) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth of on
 where that is more (5 epochs: 0.96x of their experts' mean on quadruped/11 and /179 at 173 s per
 robot, collection included, benchmarks/results/distill_gate_5epochs_2026-12-18.json), on
 `SIDE_BY_SIDE`. `pipeline` is the main job's: the same schedule on the zoo's first
-`PIPELINE_ROBOTS` passed experts (3 epochs for its 2 robots), tested on 4 held-out quadrupeds."""
+`PIPELINE_ROBOTS` passed experts (3 epochs for its 2 robots), tested on 4 held-out quadrupeds; of
+the targets it holds only the student's ratio on its own robots (one point has no trend)."""
 
 
 ON_GPUS = Resources(
