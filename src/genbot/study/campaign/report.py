@@ -68,8 +68,14 @@ def bootstrap(matrices: dict[int, np.ndarray], seed: int) -> dict[str, Any]:
     return out
 
 
+def _trend(fit: dict[str, Any], points: int) -> bool:
+    """Whether b says anything: at least MIN_POINTS counts and an interval for it (the verdict's and
+    the exponent target's one rule)."""
+    return points >= MIN_POINTS and fit["b_ci95"] is not None
+
+
 def verdict(fit: dict[str, Any], counts: list[int], passed: int) -> str:
-    if len(counts) < MIN_POINTS or fit["b_ci95"] is None:
+    if not _trend(fit, len(counts)):
         return (f"inconclusive: {len(counts)} point(s) on the curve (counts {', '.join(map(str, counts)) or 'none'}) from "
                 f"{passed} passed experts; a trend needs at least {MIN_POINTS}")
     lo, hi = fit["b_ci95"]
@@ -184,10 +190,9 @@ def targets(summary: dict[str, Any], floors: dict[str, float]) -> list[dict[str,
     """Each of the plan's floors (`CountPlan.targets`) against the figure it names: measured (None
     where the zoo cannot give it yet) and whether it holds."""
     fit = summary["fit"]
-    trend = len(summary["points"]) >= MIN_POINTS and fit["b_ci95"] is not None  # as `verdict` reads b
     measured = {"pass_rate": summary["gate"]["pass_rate"], "own_robot_ratio": summary["own_robot_ratio"],
                 "largest_over_ceiling": summary["largest_over_ceiling"],
-                "margin_low": fit["margin_ci95"][0] if fit["margin_ci95"] else None, "b_low": fit["b_ci95"][0] if trend else None}
+                "margin_low": fit["margin_ci95"][0] if fit["margin_ci95"] else None, "b_low": fit["b_ci95"][0] if _trend(fit, len(summary["points"])) else None}
     largest = summary["points"][-1]["count"] if summary["points"] else None
     rows = []
     for name, floor in floors.items():
