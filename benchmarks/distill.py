@@ -121,11 +121,12 @@ def profile_step() -> None:
     """One paper-size per-robot optimizer step, profiled over 5 steps after 3 warm-up ones."""
     from torch.profiler import ProfilerActivity, profile
 
+    from genbot.distill.config import DistillConfig
     from genbot.distill.objective import adamw, window_loss
     from genbot.policy.urma import URMA
 
     model = URMA()
-    optimizer = adamw(model, 3e-4, 0.0)
+    optimizer = adamw(model, DistillConfig.learning_rate, DistillConfig.weight_decay, DistillConfig.betas)
     joints = _joints()
 
     def step() -> None:

@@ -57,4 +57,6 @@ def make(folder: Path) -> Path:
     (folder / "truncated.h5").write_bytes(raw[: len(raw) // 3])
     (folder / "binary.h5").write_bytes(np.random.default_rng(1).bytes(2048))
     (folder / "plan_list.json").write_text(json.dumps([1, 2]))
+    (folder / "gpu_list.json").write_text(json.dumps({"stages": []}))
+    (folder / "gpu_rate.json").write_text(json.dumps({"stages": {"expert": {"env_steps_per_second": "fast"}}}))
     return folder / PWNED

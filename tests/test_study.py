@@ -95,7 +95,8 @@ def test_user_plans_are_validated(tmp_path):
 
 
 def test_transfer_on_imported_urdfs(study):
-    from genbot.deploy.transfer import GO2_KNEE_PRESET, restrict_joints, transfer
+    from genbot.deploy.transfer import GO2_KNEE_PRESET, transfer
+    from genbot.generate.robot import restrict_joints
     from genbot.generate.importer import import_robot
     from genbot.policy.student import URMAPolicy
 

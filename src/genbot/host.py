@@ -8,10 +8,14 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import subprocess
 from pathlib import Path
 
 from genbot.errors import GenbotError
+
+BACKENDS = ("cpu", "warp")
+"""The physics backends: mujoco.batch on the CPU, mujoco-warp on a GPU."""
 
 
 def bf16_isa() -> str | None:
@@ -86,11 +90,11 @@ def die_with_parent() -> None:
 def check_device(backend: str | None, device: str) -> None:
     """One error line, before any work, for a device this machine does not have (`backend` None: a
     stage that steps no physics, such as distillation)."""
-    if backend not in (None, "cpu", "warp"):
-        raise GenbotError(f"--backend {backend}: expected cpu or warp")
+    if backend is not None and backend not in BACKENDS:
+        raise GenbotError(f"--backend {backend}: expected one of {', '.join(BACKENDS)}")
     if device == "cpu":
         return
-    if not device.startswith("cuda"):
+    if not re.fullmatch(r"cuda(:\d+)?", device):
         raise GenbotError(f"--device {device}: expected cpu or cuda[:N]")
     if backend == "cpu":
         raise GenbotError(f"--device {device}: the cpu backend (mujoco.batch) runs on the CPU; use --backend warp for a GPU")

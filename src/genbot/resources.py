@@ -16,11 +16,10 @@ from typing import Any
 
 from genbot.config import from_dict
 from genbot.errors import GenbotError
-from genbot.host import check_device
+from genbot.host import BACKENDS, check_device
 
 STAGES = ("experts", "collect", "distill", "evaluate")
 EXECUTORS = ("local", "ray")
-BACKENDS = ("cpu", "warp")
 
 
 @dataclass(frozen=True)

@@ -104,15 +104,15 @@ def joint_targets(nominal, action_scale, actions):
     return nominal + action_scale * actions
 
 
-def apply_joint_limits(q, target, lower, upper, restricted, kp, kd, high_kp: float = HIGH_GAIN_KP, high_kd: float = HIGH_GAIN_KD):
+def apply_joint_limits(q, target, lower, upper, restricted, kp, kd):
     """The software joint-limit layer: (target, kp, kd) after it; `kp`/`kd` are the nominal gains.
     For restricted joints the commanded target is projected into the range, and while the measured
-    angle is outside it the joint's gains switch to `high_kp` / `high_kd` until it re-enters."""
+    angle is outside it the joint's gains switch to HIGH_GAIN_KP / HIGH_GAIN_KD until it re-enters."""
     xp = _xp(q)
     clamped = xp.minimum(xp.maximum(target, lower), upper)
     target = xp.where(restricted, clamped, target)
     outside = restricted & ((q < lower) | (q > upper))
-    return target, xp.where(outside, high_kp, kp), xp.where(outside, high_kd, kd)
+    return target, xp.where(outside, HIGH_GAIN_KP, kp), xp.where(outside, HIGH_GAIN_KD, kd)
 
 
 def layout() -> dict[str, Any]:

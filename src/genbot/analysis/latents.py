@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from genbot import spec
 from genbot.generate.robot import RobotModel
 from genbot.io import atomic_write_bytes
 from genbot.policy.urma import URMA
@@ -31,7 +32,8 @@ def latents(model: URMA, robots: list[RobotModel]) -> tuple[np.ndarray, np.ndarr
         for i, robot in enumerate(robots):
             d = torch.from_numpy(robot.joint_descriptors)
             j = d.shape[0]
-            general = torch.cat([torch.zeros(6), torch.tensor([0.0, 0.0, -1.0]), torch.from_numpy(robot.general_constants)])[None]
+            still = spec.general_varying(torch.zeros(1, 3), torch.zeros(1, 3), torch.tensor([[0.0, 0.0, -1.0]]))  # at rest, upright
+            general = spec.general_obs(still, torch.from_numpy(robot.general_constants))
             z, _ = model.encode(d, torch.zeros(1, j, 3), general)
             zs.append(z[0].numpy())
             joints.append(model.description_latents(d).numpy())

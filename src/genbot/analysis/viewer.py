@@ -31,6 +31,19 @@ COMMAND_RANGE = 1.0  # m/s and rad/s: the MDP's command range (App. A)
 PANEL_EVERY = 10  # control steps between panel refreshes (5 Hz at 50 Hz control)
 
 
+def _check_host(host: str) -> None:
+    """One error line for an address this machine cannot serve on: viser retries a failed bind on
+    the next port, up to 1,000 times, and never raises, so a bad `--host` would hang."""
+    import socket
+
+    try:
+        family, kind, _, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind) as probe:
+            probe.bind(address)
+    except OSError as e:
+        raise GenbotError(f"--host {host}: cannot serve on it ({e.strerror or e})") from None
+
+
 class PolicyViewer:
     """Serve the robot (and policy) at http://host:port; `run(seconds)` blocks until Ctrl-C or the
     time is up."""
@@ -39,6 +52,7 @@ class PolicyViewer:
                  curriculum: float = 0.0, env_config: EnvConfig | None = None) -> None:
         import viser
 
+        _check_host(host)
         base = policy_env_config(policy, env_config)
         self.env = LocomotionEnv(robot, replace(base, num_envs=1, seed=0, fixed_curriculum=curriculum, backend="cpu", device="cpu",
                                                 command_resample_probability=0.0))
@@ -48,11 +62,8 @@ class PolicyViewer:
         self.model = copy.deepcopy(self.env.scene.model)
         self.model.opt.timestep = self.env.dt
         self.data = mujoco.MjData(self.model)
-        self.host, self.port = host, port
-        try:
-            self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        except OSError as e:
-            raise GenbotError(f"--port {port}: cannot serve on {host}:{port} ({e.strerror or e})") from None
+        self.host = host
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)  # a taken port: viser serves on the next free one
         self.port = self.server.get_port()
         self.steps = 0
         self.last: dict[str, Any] = {}

@@ -12,16 +12,16 @@ from genbot.generate.tables import CLASSES
 from genbot.resources import BACKENDS, EXECUTORS, StageResources
 
 
-def _int_type(low: int) -> Callable[[str], int]:
-    """An argparse type: an integer >= `low` (0 means 0, never "the default")."""
-    expected = "a positive integer" if low == 1 else f"an integer >= {low}"
+def _int_type(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer >= `low` (0 means 0, never "the default"), <= `high` where given."""
+    expected = f"an integer in [{low}, {high}]" if high is not None else "a positive integer" if low == 1 else f"an integer >= {low}"
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}") from None
-        if value < low:
+        if value < low or (high is not None and value > high):
             raise argparse.ArgumentTypeError(f"{text}: expected {expected}")
         return value
 
@@ -49,7 +49,7 @@ def _float_type(low: float | None = None, high: float | None = None, low_open: b
 
     return parse
 
-POSITIVE, COUNT = _int_type(1), _int_type(0)
+POSITIVE, COUNT, PORT = _int_type(1), _int_type(0), _int_type(0, 65535)
 POSITIVE_FLOAT, NONNEGATIVE_FLOAT, FINITE = _float_type(0.0, low_open=True), _float_type(0.0), _float_type()
 UNIT_INTERVAL = _float_type(0.0, 1.0)
 

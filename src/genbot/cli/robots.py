@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from genbot.cli.args import COUNT, POSITIVE, POSITIVE_FLOAT, UNIT_INTERVAL, add_robot_file_args, command
+from genbot.cli.args import COUNT, PORT, POSITIVE, POSITIVE_FLOAT, UNIT_INTERVAL, add_robot_file_args, command
 from genbot.cli.console import progress_bar, rich_console
 from genbot.cli.inputs import policy_from, robot_from
 
@@ -168,7 +168,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("robot", help="CLASS/INDEX, URDF or MJCF")
     p.add_argument("--policy", help="zoo id, checkpoint, run folder or weights file (default: hold the nominal pose)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0 to reach it from other machines)")
-    p.add_argument("--port", type=COUNT, default=8080, help="port (0: any free one)")
+    p.add_argument("--port", type=PORT, default=8080, help="port (0: any free one)")
     p.add_argument("--curriculum", type=UNIT_INTERVAL, default=0.0, help="randomisation level (0: none, no pushes)")
     p.add_argument("--seconds", type=POSITIVE_FLOAT, help="stop after this long (default: run until Ctrl-C)")
     add_robot_file_args(p)

@@ -54,6 +54,7 @@ def cmd_distill(args: argparse.Namespace) -> None:
 
     from genbot.distill.train import distill
     from genbot.generate.splits import select
+    from genbot.generate.variants import RobotId, is_id
 
     if args.robots:
         wanted = {r.id for r in select(args.robots)}
@@ -61,7 +62,7 @@ def cmd_distill(args: argparse.Namespace) -> None:
         for path in files:
             with h5py.File(path, "r") as f:
                 robot = str(f.attrs.get("robot", ""))
-            if slug(robot).replace("_", "/", 1) in wanted:
+            if is_id(robot) and str(RobotId.parse(robot)) in wanted:
                 chosen.append(path)
         files = chosen
         if not files:
@@ -123,12 +124,14 @@ def cmd_latents(args: argparse.Namespace) -> None:
     from genbot.generate.splits import select
     from genbot.generate.variants import parse_id
 
+    methods = tuple(args.methods.split(",")) if args.methods else METHODS
+    if not methods or set(methods) - set(METHODS):
+        raise GenbotError(f"--methods {args.methods}: expected a comma-separated subset of {','.join(METHODS)}")
     policy = urma_from(args.policy)
     refs = select(args.robots)
     ids = [r.id for r in refs]
     robots = [robot_from(i) for i in ids]
     variants = [parse_id(i) for i in ids]
-    methods = tuple(args.methods.split(",")) if args.methods else METHODS
     paths = analyse(policy.model, robots, ids, [v.robot_class for v in variants], [v.knees for v in variants], args.out, methods)
     print("\n".join(str(p) for p in paths))
 
@@ -179,7 +182,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"rounds over which the expert's share of driving falls to 0 (default: {DaggerConfig.beta_rounds}, 0 with --init)")
     p.add_argument("--passes", type=POSITIVE_FLOAT, default=DaggerConfig.passes, help="gradient samples per round / new samples")
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DaggerConfig.learning_rate)
-    p.add_argument("--eval-every", type=POSITIVE, default=DaggerConfig.eval_every)
+    p.add_argument("--eval-every", type=COUNT, default=DaggerConfig.eval_every, help="rounds between validation evaluations (0: only at the end)")
     p.add_argument("--model", choices=tuple(URMA_PRESETS),
                    help="student size (genbot.policy.config.URMA_PRESETS; default: paper, or the warm start's)")
     p.add_argument("--init", metavar="STUDENT",

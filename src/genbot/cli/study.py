@@ -50,7 +50,7 @@ def _estimate(plan, args: argparse.Namespace) -> None:
 def _count_study(plan, args: argparse.Namespace, console) -> None:
     from genbot.io import output_dir
     from genbot.study.campaign import run_campaign
-    from genbot.zoo import check_root
+    from genbot.zoo import check_root, store
 
     out = output_dir(args.out or Path("results") / plan.name, "--out")
     work = output_dir(args.work or Path("runs") / plan.name, "--work")
@@ -82,7 +82,7 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
     from genbot.policy.export import OnnxPolicyRunner
     from genbot.study.campaign import run_campaign
     from genbot.study.plan import PIPELINE_ROBOTS, CountPlan, load_plan
-    from genbot.zoo import check_root
+    from genbot.zoo import check_root, store
 
     out, console, plan = args.out, rich_console(), load_plan(args.plan)
     if not isinstance(plan, CountPlan):
@@ -96,16 +96,16 @@ def cmd_pipeline(args: argparse.Namespace) -> None:
                           "(`genbot study cpu-quadruped --max-experts 1` trains the next one: a first pass is about an hour on 2 cores)")
     student = summary["students"][0]
     entry_folder = out / "zoo" / student["student"]
-    policy = urma_from(str(entry_folder / "urma.safetensors"))
+    policy = urma_from(str(entry_folder / store.URMA_FILE))
     tests = [r["robot"] for r in summary["per_robot"]]
     ids = sorted(set(tests) | set(student["robots"]))
     variants = [parse_id(i) for i in ids]
     figures = analyse(policy.model, [robot_from(i) for i in ids], ids, [v.robot_class for v in variants], [v.knees for v in variants],
                       out / "latents", ("pca", "tsne"))
-    onnx_path = entry_folder / "urma.onnx"
+    onnx_path = entry_folder / store.ONNX_FILE
     robot = robot_from(tests[0])
     sim = SimulatedRobot(robot)
-    loop = ControlLoop(sim, OnnxPolicyRunner(onnx_path), robot, max_speed=0.8)
+    loop = ControlLoop(sim, OnnxPolicyRunner(onnx_path), robot)
     report = loop.run(4.0, lambda t: np.array([0.5, 0.0, 0.0]))
     console.print(f"deployment loop (ONNX, simulated {tests[0]}, 4 s at 50 Hz, 0.5 m/s forward): "
                   f"{json.dumps({**report.summary(), 'final_trunk_height': round(sim.trunk_height, 3)})}")

@@ -169,7 +169,8 @@ def validate(path: Path) -> dict[str, object]:
             if int(f.attrs["steps_written"]) != steps:
                 raise GenbotError(f"dataset {path}: incomplete ({int(f.attrs['steps_written'])} of {steps} steps written)")
             expected = {"joint_obs": (steps, envs, j, spec.JOINT_OBS_DIM), "general_obs": (steps, envs, spec.GENERAL_VARYING_DIM), "actions": (steps, envs, j),
-                        "dones": (steps, envs), "joint_descriptors": (j, 18), "general_constants": (11,)}
+                        "dones": (steps, envs), "joint_descriptors": (j, spec.DESCRIPTOR_DIM),
+                        "general_constants": (spec.GENERAL_CONSTANT_DIM,)}
             for name, shape in expected.items():
                 if f[name].shape != shape:
                     raise GenbotError(f"dataset {path}: {name} has shape {f[name].shape}, expected {shape}")

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from genbot import spec
+from genbot.envs.config import EnvConfig
 from genbot.generate.robot import RobotModel
 
 
@@ -40,7 +41,7 @@ class RobotInterface(Protocol):
 class SimulatedRobot:
     """The protocol over MuJoCo: `send` applies PD targets and advances one control period."""
 
-    def __init__(self, robot: RobotModel, control_dt: float = 0.02) -> None:
+    def __init__(self, robot: RobotModel) -> None:
         from genbot.envs.scene import build_scene
 
         self.scene = build_scene(robot)
@@ -48,7 +49,7 @@ class SimulatedRobot:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
         mujoco.mj_forward(self.model, self.data)
-        self.substeps = max(1, int(round(control_dt / self.model.opt.timestep)))
+        self.substeps = max(1, int(round(EnvConfig().control_dt / self.model.opt.timestep)))  # the policy's training rate
         self.qadr, self.vadr = self.scene.qpos_adr.numpy(), self.scene.dof_adr.numpy()
 
     def read_state(self) -> RobotState:
@@ -85,11 +86,11 @@ class LoopReport:
 
 
 class ControlLoop:
-    def __init__(self, robot: RobotInterface, policy: Callable, description: RobotModel, rate_hz: float = 50.0,
-                 max_speed: float | None = None, stale_after: float = 0.05) -> None:
+    def __init__(self, robot: RobotInterface, policy: Callable, description: RobotModel, max_speed: float | None = None,
+                 stale_after: float = 0.05) -> None:
         desc = description.description
         self.robot, self.policy = robot, policy
-        self.dt = 1.0 / rate_hz
+        self.dt = EnvConfig().control_dt  # the policy acts at the rate it was trained at
         self.max_speed, self.stale_after = max_speed, stale_after
         self.nominal = np.asarray(desc.nominal, dtype=np.float32)
         self.sigma = desc.action_scale

@@ -43,7 +43,7 @@ def window_loss(net: nn.Module, window: Sequence[Batch | MixedBatch]) -> torch.T
     return sum(masked_mse(y, b.actions, None) for r, p in zip(rows, parts) for y, b in zip(r, p)) / len(window)
 
 
-def adamw(model: nn.Module, learning_rate: float, weight_decay: float, betas: tuple[float, float] = (0.9, 0.999)) -> torch.optim.AdamW:
+def adamw(model: nn.Module, learning_rate: float, weight_decay: float, betas: tuple[float, float]) -> torch.optim.AdamW:
     """AdamW with the fused kernel (one pass over all parameters instead of a few per tensor:
     1.9 ms of a 10 ms step saved on the paper-size URMA, benchmarks/distill.py); the same update."""
     return torch.optim.AdamW(model.parameters(), lr=learning_rate, betas=betas, weight_decay=weight_decay, fused=True)

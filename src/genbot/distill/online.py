@@ -31,7 +31,7 @@ import torch
 from torch import nn
 
 from genbot import spec
-from genbot.distill.config import DaggerConfig
+from genbot.distill.config import DaggerConfig, DistillConfig
 from genbot.distill.data import Batch
 from genbot.distill.objective import adamw, window_loss
 from genbot.envs import EnvConfig, LocomotionEnv
@@ -39,6 +39,7 @@ from genbot.errors import GenbotError
 from genbot.experts.evaluate import evaluate
 from genbot.generate.robot import RobotModel
 from genbot.io import atomic_torch_save, atomic_write_json
+from genbot.policy.config import BEST_CHECKPOINT, LATEST_CHECKPOINT
 from genbot.policy.student import URMAPolicy, urma_from_checkpoint
 from genbot.policy.urma import URMA
 
@@ -47,8 +48,8 @@ class _Ring:
     """A fixed-size FIFO of (joint_obs, general_obs, actions) for one robot."""
 
     def __init__(self, capacity: int, num_joints: int) -> None:
-        self.joint_obs = torch.zeros(capacity, num_joints, 3)
-        self.general_obs = torch.zeros(capacity, 20)
+        self.joint_obs = torch.zeros(capacity, num_joints, spec.JOINT_OBS_DIM)
+        self.general_obs = torch.zeros(capacity, spec.GENERAL_DIM)
         self.actions = torch.zeros(capacity, num_joints)
         self.capacity, self.size, self.head = capacity, 0, 0
 
@@ -80,7 +81,7 @@ def dagger(
     if start is not None and start.cfg != cfg.model:
         raise GenbotError(f"online distillation: the warm start {init} is a {start.cfg} URMA, the schedule asks for {cfg.model}")
     out = Path(out)
-    if (out / "latest.pt").exists():
+    if (out / LATEST_CHECKPOINT).exists():
         raise GenbotError(f"{out}: holds a distillation run already; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -92,7 +93,7 @@ def dagger(
     model = URMA(cfg.model)
     if start is not None:
         model.load_state_dict(start.state_dict())
-    optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay)
+    optimizer = adamw(model, cfg.learning_rate, cfg.weight_decay, DistillConfig.betas)  # offline cloning's
     new_per_round = cfg.num_envs * cfg.steps_per_round * len(robots)
     updates_per_round = max(1, round(cfg.passes * new_per_round / (cfg.batch_size * cfg.accumulation)))
     total_updates = updates_per_round * cfg.rounds
@@ -141,14 +142,14 @@ def dagger(
         last = rnd == cfg.rounds - 1
         state = {"model": model.state_dict(), "epoch": rnd, **meta}
         if last or (cfg.eval_every and (rnd + 1) % cfg.eval_every == 0):
-            atomic_torch_save(out / "latest.pt", {**state, "val_loss": row["loss"]})
-            student = URMAPolicy(out / "latest.pt")
+            atomic_torch_save(out / LATEST_CHECKPOINT, {**state, "val_loss": row["loss"]})
+            student = URMAPolicy(out / LATEST_CHECKPOINT)
             returns = [evaluate(student, robot, name, num_envs=cfg.eval_envs, seed=1000 + cfg.seed).mean_return for name, robot in robots]
             row["val_return"] = sum(returns) / len(returns)
             row["val_returns"] = dict(zip(names, returns))
             if row["val_return"] > best:
                 best = row["val_return"]
-                atomic_torch_save(out / "best.pt", {**state, "val_loss": row["loss"], "val_return": best})
+                atomic_torch_save(out / BEST_CHECKPOINT, {**state, "val_loss": row["loss"], "val_return": best})
         row["wall_seconds"] = time.perf_counter() - began
         history.append(row)
         with open(out / "progress.jsonl", "a") as f:

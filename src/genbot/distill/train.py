@@ -32,6 +32,7 @@ from genbot.distill.data import SliceLoader, make_slices, open_robots
 from genbot.distill.objective import adamw, masked_mse, window_loss
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl, read_torch
+from genbot.policy.config import BEST_CHECKPOINT, LATEST_CHECKPOINT
 from genbot.policy.urma import URMA
 
 
@@ -98,7 +99,7 @@ def _train(
     updates_per_epoch = max(1, batches_per_epoch // cfg.steps_per_update())
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=cfg.epochs * updates_per_epoch)
     start_epoch, best = 0, float("inf")
-    latest = out / "latest.pt"
+    latest = out / LATEST_CHECKPOINT
     if latest.exists() and not resume:
         raise GenbotError(f"{out}: holds a distillation run already; pass --resume to continue it or choose another --out")
     if resume and latest.exists():
@@ -157,7 +158,7 @@ def _train(
                 writer.add_scalar(f"val_robot/{robots[k].robot}", v, epoch)
             if val_loss < best:
                 best = val_loss
-                atomic_torch_save(out / "best.pt", {"model": model.state_dict(), "epoch": epoch, "val_loss": val_loss, **meta})
+                atomic_torch_save(out / BEST_CHECKPOINT, {"model": model.state_dict(), "epoch": epoch, "val_loss": val_loss, **meta})
             atomic_torch_save(latest, {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                            "epoch": epoch, "best_val": best, **meta})
             with open(out / "progress.jsonl", "a") as f:

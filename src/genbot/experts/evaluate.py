@@ -44,9 +44,10 @@ class Evaluation:
 
 
 def evaluate(
-    policy: Policy, robot: RobotModel, name: str, num_envs: int = 256, backend: str = "cpu", device: str = "cpu",
-    seed: int = 1, max_speed: float | None = None, randomization: RandomizationConfig | None = None,
-    env_config: EnvConfig | None = None, max_steps: int = 1000,
+    policy: Policy, robot: RobotModel, name: str, num_envs: int = EvalProtocol.num_envs, backend: str = "cpu",
+    device: str = "cpu", seed: int = EvalProtocol.seed, max_speed: float | None = None,
+    randomization: RandomizationConfig | None = None, env_config: EnvConfig | None = None,
+    max_steps: int = EvalProtocol.max_steps,
 ) -> Evaluation:
     """Under the protocol, on top of `env_config` (default: the policy's own run config where it
     records one, else the paper's MDP). `randomization` replaces the ranges (diagnostics: which

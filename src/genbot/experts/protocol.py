@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from genbot.envs.config import EnvConfig
 
@@ -24,3 +25,9 @@ class EvalProtocol:
         return replace(env, fixed_curriculum=self.curriculum, reward_preset=self.reward_preset, reward_overrides={},
                        full_weight_penalties=(), num_envs=self.num_envs, seed=self.seed, episode_length=self.max_steps,
                        backend=backend or env.backend, device=device or env.device)
+
+    def record(self) -> dict[str, Any]:
+        """The protocol as a stored evaluation names it (zoo entries, study reports): what a later
+        reader compares before trusting a stored return."""
+        return {"curriculum": self.curriculum, "max_steps": self.max_steps, "envs": self.num_envs, "seed": self.seed,
+                "return": "until the first fall"}

@@ -18,6 +18,9 @@ from genbot.envs import EnvConfig
 from genbot.errors import GenbotError
 from genbot.io import read_json
 
+ENTRY_FILE = "entry.json"
+"""A zoo entry's manifest, beside its weights (`zoo.store.ENTRY`): where a stored expert's training config is read."""
+
 RETIRED_ENV_FIELDS: dict[str, Any] = {"action_clip": spec.ACTION_CLIP, "high_gain_kp": spec.HIGH_GAIN_KP,
                                       "high_gain_kd": spec.HIGH_GAIN_KD}
 """EnvConfig fields that became the observation contract (`genbot.spec`): older config files carry
@@ -41,8 +44,8 @@ def config_file_near(path: Path) -> tuple[Path, str] | None:
     for candidate in (folder, folder.parent):
         if (candidate / "config.json").is_file():
             return candidate / "config.json", "run"
-    if (folder / "entry.json").is_file():
-        return folder / "entry.json", "entry"
+    if (folder / ENTRY_FILE).is_file():
+        return folder / ENTRY_FILE, "entry"
     return None
 
 

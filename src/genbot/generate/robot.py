@@ -7,12 +7,13 @@ under the class PD gains and see whether it stays finite and upright.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from genbot.errors import GenbotError
 from genbot.generate import mjcf
 from genbot.generate.description import (
     Measurements,
@@ -63,6 +64,26 @@ class RobotModel:
             "joint_descriptors": self.joint_descriptors.tolist(),
             "general_constants": self.general_constants.tolist(),
         }
+
+
+def restrict_joints(robot: RobotModel, limits: dict[str, float]) -> RobotModel:
+    """`robot` with each named joint narrowed to a fraction of its range about the nominal angle,
+    through the software joint-limit layer (target projection + Kp 60 / Kd 1 while outside), its
+    descriptors updated: exactly what the generator's knee-limit variants do to its own robots,
+    applied to any robot (a transfer URDF, the OOD curve's test robots)."""
+    desc = robot.description
+    unknown = set(limits) - set(desc.joint_names)
+    if unknown:
+        raise GenbotError(f"--limit-joint: no joint named {', '.join(sorted(unknown))} (joints: {', '.join(desc.joint_names)})")
+    bad = {n: f for n, f in limits.items() if not 0.0 < f <= 1.0}
+    if bad:
+        raise GenbotError(f"--limit-joint: fractions must be in (0, 1], got {bad}")
+    lower, upper = list(desc.soft_lower), list(desc.soft_upper)
+    for name, fraction in limits.items():
+        k = desc.joint_names.index(name)
+        lower[k], upper[k] = scale_limits(desc.lower[k], desc.upper[k], desc.nominal[k], fraction)
+    restricted = {**desc.restricted_joints, **limits}
+    return RobotModel.from_spec(robot.spec, replace(desc, soft_lower=lower, soft_upper=upper, restricted_joints=restricted))
 
 
 @dataclass

@@ -6,6 +6,11 @@ from dataclasses import asdict, dataclass
 
 from genbot import spec
 
+BEST_CHECKPOINT = "best.pt"
+"""A distillation folder's student: the lowest validation loss (offline) or the highest validation return (online)."""
+LATEST_CHECKPOINT = "latest.pt"
+"""A distillation folder's last epoch or round, what a resumed run continues from."""
+
 
 @dataclass(frozen=True)
 class URMAConfig:

@@ -39,7 +39,7 @@ def metadata() -> dict[str, str]:
     return {"genbot_version": genbot.__version__, "observation_layout": json.dumps(spec.layout()), "opset": str(OPSET)}
 
 
-def export_onnx(model: URMA, path: Path, example_joints: int = 12) -> Path:
+def export_onnx(model: URMA, path: Path) -> Path:
     """Write the ONNX file atomically and check it.
 
     Uses the TorchScript exporter (`dynamo=False`, as mjlab does): on this model it took 5.6 s
@@ -50,8 +50,9 @@ def export_onnx(model: URMA, path: Path, example_joints: int = 12) -> Path:
     import onnx
 
     model = model.eval()
-    b, j = 2, example_joints
-    args = (torch.zeros(b, j, 18), torch.zeros(b, j, 3), torch.zeros(b, 20), torch.ones(b, j, dtype=torch.bool))
+    b, j = 2, 12  # example sizes: the batch and joint axes are dynamic
+    args = (torch.zeros(b, j, spec.DESCRIPTOR_DIM), torch.zeros(b, j, spec.JOINT_OBS_DIM), torch.zeros(b, spec.GENERAL_DIM),
+            torch.ones(b, j, dtype=torch.bool))
     per_joint = {0: "batch", 1: "joints"}
     axes = {"joint_descriptors": per_joint, "joint_obs": per_joint, "general_obs": {0: "batch"}, "joint_mask": per_joint, "actions": per_joint}
     buffer = io.BytesIO()

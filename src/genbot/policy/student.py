@@ -18,7 +18,7 @@ from genbot.errors import GenbotError
 from genbot.experts.policy import ACTOR_FORMAT, ExpertPolicy
 from genbot.io import atomic_write_bytes, read_safetensors, read_torch
 from genbot.policy.urma import URMA
-from genbot.policy.config import URMAConfig
+from genbot.policy.config import BEST_CHECKPOINT, URMAConfig
 
 URMA_FORMAT = "genbot-urma/1"
 """The `format` key of a student file's metadata."""
@@ -74,7 +74,7 @@ class URMAPolicy:
     def __init__(self, path: Path, device: str = "cpu") -> None:
         path = Path(path)
         if path.is_dir():
-            path = path / "best.pt"
+            path = path / BEST_CHECKPOINT
         self.model, self.state = urma_from_checkpoint(path, device)
         self.name, self.device = str(path), device
 
@@ -89,8 +89,8 @@ def load_policy(path: Path, device: str = "cpu"):
     """An expert checkpoint/run folder/actor file or a URMA checkpoint/run folder/file, as a Policy."""
     path = Path(path)
     if path.is_dir():
-        if (path / "best.pt").is_file():
-            return URMAPolicy(path / "best.pt", device)
+        if (path / BEST_CHECKPOINT).is_file():
+            return URMAPolicy(path / BEST_CHECKPOINT, device)
         return ExpertPolicy(path, device)
     if not path.is_file():
         raise GenbotError(f"policy {path}: not found")

@@ -6,9 +6,8 @@ import mujoco
 import torch
 
 from genbot.errors import GenbotError
+from genbot.host import BACKENDS
 from genbot.sim.base import PARAM_FIELDS, BatchedSim
-
-BACKENDS = ("cpu", "warp")
 
 
 def make_sim(model: mujoco.MjModel, num_envs: int, backend: str = "cpu", device: str | torch.device | None = None) -> BatchedSim:

@@ -36,8 +36,6 @@ OUTPUT_FIELDS: tuple[str, ...] = ("xpos", "sensordata", "actuator_force")
 class BatchedSim(ABC):
     """`num_envs` simulations of `model`, exposed as torch tensors."""
 
-    backend: str
-
     def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | torch.device) -> None:
         self.model = model
         self.num_envs = num_envs

@@ -24,11 +24,9 @@ def _view(array: np.ndarray) -> torch.Tensor:
 
 
 class CpuSim(BatchedSim):
-    backend = "cpu"
-
-    def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | torch.device = "cpu", nthread: int | None = None) -> None:
+    def __init__(self, model: mujoco.MjModel, num_envs: int) -> None:
         super().__init__(model, num_envs, "cpu")
-        threads = nthread if nthread is not None else int(os.environ.get("GENBOT_SIM_THREADS", os.cpu_count() or 1))
+        threads = int(os.environ.get("GENBOT_SIM_THREADS", os.cpu_count() or 1))  # a side-by-side run sets 1
         self.batch = mujoco.batch.Batch(model, num_envs, nthread=max(1, threads))
         self.batch.reset(keyframe=0 if model.nkey else -1)
         self.qpos = torch.from_numpy(self.batch.bind("qpos"))

@@ -22,8 +22,6 @@ def contact_capacity(model: mujoco.MjModel) -> tuple[int, int]:
 
 
 class WarpSim(BatchedSim):
-    backend = "warp"
-
     def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | torch.device = "cuda:0") -> None:
         import warp as wp
 

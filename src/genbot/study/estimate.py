@@ -11,6 +11,7 @@ evaluations spread over N GPUs; each student trains on one GPU, students side by
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,12 +53,19 @@ def measured_rates(path: Path) -> Rates:
         stages = report["stages"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise GenbotError(f"--gpu-check {path}: not a gpu_check.json ({e})") from None
+    if not isinstance(stages, dict):
+        raise GenbotError(f"--gpu-check {path}: not a gpu_check.json (its stages are a {type(stages).__name__}, expected an object)")
     paper, used = paper_rates(), []
+
+    def rate(stage: str, key: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise GenbotError(f"--gpu-check {path}: stage {stage}'s {key} is {value!r}, expected a positive number")
+        return float(value)
 
     def pick(stage: str, key: str, keep=lambda row: True) -> float | None:
         rows = stages.get(stage)
         rows = [rows] if isinstance(rows, dict) else rows if isinstance(rows, list) else []
-        values = [float(r[key]) for r in rows if isinstance(r, dict) and key in r and keep(r)]
+        values = [rate(stage, key, r[key]) for r in rows if isinstance(r, dict) and key in r and keep(r)]
         if values:
             used.append(stage)
         return max(values) if values else None

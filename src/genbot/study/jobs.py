@@ -23,6 +23,7 @@ from genbot.errors import GenbotError
 from genbot.generate.importer import import_robot
 from genbot.generate.variants import parse_id
 from genbot.io import atomic_write_json, read_json
+from genbot.policy.config import LATEST_CHECKPOINT
 
 ZERO_ACTION = ""
 """The policy spec of the zero-action (nominal pose) baseline."""
@@ -88,7 +89,7 @@ def _distill(task: DistillTask) -> dict[str, Any]:
     from genbot.distill.train import distill
 
     out = Path(task.out)
-    return distill([Path(f) for f in task.files], out, task.config, device=task.device, resume=(out / "latest.pt").exists())
+    return distill([Path(f) for f in task.files], out, task.config, device=task.device, resume=(out / LATEST_CHECKPOINT).exists())
 
 
 @dataclass(frozen=True)
@@ -126,7 +127,7 @@ def read_evaluation(path: Path) -> dict[str, Any]:
 
 
 def evaluate_task(task: EvaluateTask) -> dict[str, Any]:
-    from genbot.deploy.transfer import restrict_joints
+    from genbot.generate.robot import restrict_joints
     from genbot.experts.evaluate import evaluate
 
     out = Path(task.out)

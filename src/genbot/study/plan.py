@@ -52,7 +52,7 @@ CURVES = ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8", "OOD")
 class Plan:
     name: str
     fractions: tuple[float, ...] = splits.FRACTIONS
-    data_fractions: tuple[float, ...] = (0.05, 0.2, 0.4, 0.6, 0.8, 1.0)
+    data_fractions: tuple[float, ...] = splits.FRACTIONS
     pool_size: int | None = None  # per class; None = the whole training pool
     test_robots: dict[str, list[int]] | None = None  # None = Table 8
     expert_preset: str = "paper"
@@ -172,8 +172,8 @@ class CountPlan:
     folder where it is at hand, else from the furthest training state the zoo keeps of it, else from
     scratch) and is evaluated again; None: no second chance.
     2,500 is the quadruped budget the `cpu` preset paces its curriculum for. The 1-knee robots climb
-    that curriculum in 1,000; the 3-knee quadruped/274 scored 3.84 at 1,000, 13.29 at 1,400 and
-    19.21 at 2,000, still rising (issue 25)."""
+    that curriculum in 1,000; the 3-knee ones are still rising at 2,000
+    (docs/experiments/2026-12-18-suite-structure-estimate.md)."""
     expert_seed: int = 42
     expert_envs: int | None = None
     expert_eval_envs: int = 256
@@ -211,11 +211,15 @@ class CountPlan:
     saw, and it beats the 1-robot students, and the exponent exceeds zero, beyond their 95 % intervals.
     A plan file's `targets` replaces these: it lists every floor it wants held."""
 
+    def passes(self, mean_return: float) -> bool:
+        """Whether an expert at `mean_return` (under the protocol) is at or above the gate: in the pool."""
+        return mean_return >= self.gate
+
     def second_chance_to_come(self, mean_return: float, iterations: int) -> bool:
         """Whether an expert at `mean_return` after `iterations` is below the gate with its second
         chance (on to `expert_extend_to`) still to come: what the campaign trains next and the
         report counts apart from the final failures."""
-        return self.expert_extend_to is not None and mean_return < self.gate and iterations < self.expert_extend_to
+        return self.expert_extend_to is not None and not self.passes(mean_return) and iterations < self.expert_extend_to
 
     def __post_init__(self) -> None:
         def fail(field_name: str, value: Any, expected: str) -> None:

@@ -19,7 +19,7 @@ from genbot.experts.fanout import run_experts
 from genbot.generate.tables import CLASSES
 from genbot.generate.variants import parse_id
 from genbot.io import atomic_write_json
-from genbot.policy.config import URMA_PRESETS
+from genbot.policy.config import BEST_CHECKPOINT, URMA_PRESETS
 from genbot.resources import Resources
 from genbot.study.jobs import (CollectTask, DistillTask, EvaluateTask, collect_task, distill_task, evaluate_task, read_evaluation,
                                require_done)
@@ -130,7 +130,7 @@ def _stages(plan: Plan, out: Path, resources: Resources, log: Callable[[str], No
     jobs = eval_jobs(plan, pool)
     log(f"stage 4/4: {len(jobs)} evaluations")
     res = resources.evaluate.resolved(PRESETS[plan.expert_preset].backend)
-    tasks = [EvaluateTask(str(work.student(job.student.name) / "best.pt"), job.robot, str(work.evaluation(job.key)), plan.eval_envs,
+    tasks = [EvaluateTask(str(work.student(job.student.name) / BEST_CHECKPOINT), job.robot, str(work.evaluation(job.key)), plan.eval_envs,
                           plan.seed + 1, plan.eval_steps, res.backend, res.device, job.knee_scale,
                           record={"student": job.student.name, "robot": job.robot, "knee_scale": job.knee_scale})
              for job in jobs]

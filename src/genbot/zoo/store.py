@@ -12,21 +12,20 @@ from typing import Any
 
 from genbot.errors import GenbotError
 from genbot.experts.config import PRESETS
+from genbot.experts.protocol import EvalProtocol
+from genbot.experts.run_config import ENTRY_FILE
 from genbot.generate.variants import RobotId
 from genbot.host import machine_line, project_commit
 from genbot.io import atomic_dir, atomic_torch_save, atomic_write_json, read_json, read_jsonl
+from genbot.policy.config import BEST_CHECKPOINT
 
 PREFIX = "zoo:"
-ENTRY = "entry.json"
+ENTRY = ENTRY_FILE
 ACTOR = "actor.safetensors"
 URMA_FILE = "urma.safetensors"
 ONNX_FILE = "urma.onnx"
 STATE_FILE = "state.safetensors"  # a full PPO state (`training_state`)
 KINDS = ("expert", "student", "unfinished")
-EVAL_ENVS = 256
-EVAL_SEED = 1
-"""The protocol every zoo evaluation uses (the `evaluate` command's defaults): curriculum 1, up to
-1000 steps, return until the first fall, 256 envs, seed 1."""
 
 
 def default_root() -> Path:
@@ -175,12 +174,12 @@ def _jsonish(value: Any) -> Any:
     return [_jsonish(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
-def evaluation_record(result, envs: int, seed: int) -> dict[str, Any]:
+def evaluation_record(result, protocol: EvalProtocol) -> dict[str, Any]:
     """An `Evaluation` as a zoo entry stores it, with the protocol that produced it."""
     s = result.summary()
     return {
-        "protocol": {"curriculum": 1.0, "max_steps": 1000, "envs": envs, "seed": seed, "return": "until the first fall"},
-        "mean_return": s["mean_return"], "stderr": s["std_return"] / max(1, envs) ** 0.5, "std_return": s["std_return"],
+        "protocol": protocol.record(),
+        "mean_return": s["mean_return"], "stderr": s["std_return"] / max(1, protocol.num_envs) ** 0.5, "std_return": s["std_return"],
         "fall_fraction": s["fall_fraction"], "mean_length": s["mean_length"], "xy_tracking_error": s["xy_tracking_error"],
         "pair_airborne": s["pair_airborne"],
     }
@@ -199,7 +198,7 @@ def _target(root: Path, entry_id: str, dtype: str, replace: bool):
     return folder, dtypes[dtype]
 
 
-def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs: int = EVAL_ENVS, seed: int = EVAL_SEED,
+def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs: int = EvalProtocol.num_envs, seed: int = EvalProtocol.seed,
                replace: bool = False, training_state: bool = False) -> Entry:
     """Store a finished expert run: its actor as safetensors, evaluated from the stored file; with
     `training_state`, also its full PPO state (`training_state.STATE_FILE`, about 5 MB), so that
@@ -223,7 +222,9 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
     progress = read_jsonl(run / "progress.jsonl")
     with atomic_dir(folder) as tmp:
         meta = export_actor(run, tmp / ACTOR, torch_dtype)
-        result = evaluate(ExpertPolicy(tmp / ACTOR), import_robot(robot), robot, num_envs=envs, seed=seed)
+        protocol = EvalProtocol(num_envs=envs, seed=seed)
+        result = evaluate(ExpertPolicy(tmp / ACTOR), import_robot(robot), robot, num_envs=protocol.num_envs, seed=protocol.seed,
+                          max_steps=protocol.max_steps)
         data = {
             "id": entry_id, "kind": "expert", "robot": robot, "robot_class": config.get("robot_class"),
             "preset": preset_of(config["expert"]), "seed": config["expert"].get("seed"),
@@ -231,7 +232,7 @@ def add_expert(run: Path, root: Path | None = None, dtype: str = "float16", envs
             "wall_seconds": metrics["wall_seconds"],
             "train_seconds": _train_seconds(metrics, progress),
             "machine": config.get("machine") or _this_machine(),
-            "evaluation": evaluation_record(result, envs, seed),
+            "evaluation": evaluation_record(result, protocol),
             "final_train_return": metrics.get("final_train_return"), "final_curriculum": metrics.get("final_curriculum"),
             "config": config, "commit": config.get("commit") or project_commit(), "dtype": meta["dtype"],
             "files": {ACTOR: _file_record(tmp / ACTOR)}, "added": _now(),
@@ -357,9 +358,9 @@ def add_student(run: Path, name: str, root: Path | None = None, dtype: str = "fl
 
     root = Path(root or default_root())
     run = Path(run)
-    best = run / "best.pt" if run.is_dir() else run
+    best = run / BEST_CHECKPOINT if run.is_dir() else run
     if not best.is_file():
-        raise GenbotError(f"student {run}: no best.pt (expected a finished distillation folder)")
+        raise GenbotError(f"student {run}: no {BEST_CHECKPOINT} (expected a finished distillation folder)")
     parts = name.split("/")
     if not name or len(parts) > 2 or any(not p or p.startswith(".") for p in parts):
         raise GenbotError(f"student name {name!r}: expected a plain folder name, e.g. quadruped-24 or cpu-quadruped/n24-s0")

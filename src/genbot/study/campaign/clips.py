@@ -31,7 +31,7 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
     evaluated zero-shot under the protocol with commands capped at TRANSFER_SPEED), each captioned
     with its return; kept when present. A transfer evaluation is kept beside its clip, so
     `--from-zoo` reuses it and never evaluates."""
-    from genbot.deploy.transfer import transfer
+    from genbot.experts.evaluate import evaluate
     from genbot.experts.play import play
     from genbot.policy.student import URMAPolicy
 
@@ -54,8 +54,8 @@ def clips(plan: CountPlan, summary: dict[str, Any], entries: dict[str, store.Ent
             if from_zoo:
                 continue
             policy = policy or URMAPolicy(entries[name].weights)
-            r = transfer(policy, import_robot(str(file)), Path(file).name, max_speed=TRANSFER_SPEED, num_envs=plan.eval_envs,
-                         seed=plan.seed + 1)
+            r = evaluate(policy, import_robot(str(file)), Path(file).name, num_envs=plan.eval_envs, seed=plan.seed + 1,
+                         max_speed=TRANSFER_SPEED)
             atomic_write_json(record, {"robot": Path(file).name, "max_speed": TRANSFER_SPEED, **kept_summary(r)})
         picks.append((f"transfer, zero-shot (commands capped at {TRANSFER_SPEED:g} m/s)", str(file), read_json(record)["mean_return"]))
     made = []

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from genbot.experts.config import PRESETS
+from genbot.experts.protocol import EvalProtocol
 from genbot.io import atomic_write_json, read_json
 from genbot.resources import Resources, StageResources
 from genbot.study.jobs import ZERO_ACTION, EvaluateTask, evaluate_task, read_evaluation, require_done
@@ -25,7 +26,7 @@ def kept_summary(result) -> dict[str, float]:
 
 
 def protocol(plan: CountPlan) -> dict[str, Any]:
-    return {"curriculum": 1.0, "max_steps": plan.eval_steps, "envs": plan.eval_envs, "seed": plan.seed + 1, "return": "until the first fall"}
+    return EvalProtocol(num_envs=plan.eval_envs, seed=plan.seed + 1, max_steps=plan.eval_steps).record()
 
 
 def evaluate_resources(plan: CountPlan, resources: Resources) -> StageResources:

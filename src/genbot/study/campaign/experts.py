@@ -68,8 +68,8 @@ def training_queue(plan: CountPlan, root: Path) -> list[str]:
     passes came first, four such states (20 MB) piled up over stopped sessions. A pass adds a robot
     to the curve's pool either way (a second chance's robot is in the trained prefix unless an
     earlier robot is missing), and it costs about the same per pass: a second chance costs 1.5x a
-    first pass, those just below the gate (/60 19.79, /117 19.95) passed at 24.88 and 29.01, and a
-    first pass of a 3-knee robot passed 1 time in 5."""
+    first pass and those nearest the gate pass most often, while a 3-knee robot's first pass rarely
+    does (docs/experiments/2026-12-22d-two-epochs-twice-second-chances-first.md)."""
     robots = plan.robot_ids(plan.train)
     below = [r for r in robots if _extendable(plan, root, r)]
     return sorted(below, key=lambda r: -expert_return(store.get(store.expert_id(r), root))) + [r for r in robots if not _in_zoo(root, r)]
@@ -116,7 +116,7 @@ def train_missing(plan: CountPlan, root: Path, work: StudyLayout, max_experts: i
         run = work.expert(row["robot"])
         second_chance = plan.expert_extend_to is not None and read_json(run / "metrics.json")["iterations"] < plan.expert_extend_to
         entry = store.add_expert(run, root, envs=plan.expert_eval_envs, replace=True, training_state=second_chance)
-        if second_chance and expert_return(entry) >= plan.gate:
+        if second_chance and plan.passes(expert_return(entry)):
             entry = store.drop_file(entry.id, store.STATE_FILE, root)
         store.remove(store.unfinished_id(row["robot"]), root)  # its stopped run, if one was kept, is done
         log(f"  {entry.id}: {expert_return(entry):.2f} of 60 after {entry.data['iterations']} iterations (gate {plan.gate:g})")

@@ -124,7 +124,7 @@ def summarize(plan, experts, passed, beyond, students, entries, base) -> dict[st
                     "stderr": e.data["evaluation"]["stderr"], "fall_fraction": e.data["evaluation"]["fall_fraction"],
                     "iterations": e.data["iterations"], "train_hours": _hours(e.data.get("train_seconds")),
                     "precision": e.data["config"].get("precision"), "final_curriculum": e.data.get("final_curriculum"),
-                    "passed": e.data["evaluation"]["mean_return"] >= plan.gate, "in_pool": r in passed,
+                    "passed": plan.passes(e.data["evaluation"]["mean_return"]), "in_pool": r in passed,
                     "second_chance_to_come": plan.second_chance_to_come(e.data["evaluation"]["mean_return"], e.data["iterations"])}
                    for r, e in experts.items()]
     expert_return = {row["robot"]: row["mean_return"] for row in expert_rows}

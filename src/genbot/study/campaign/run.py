@@ -55,7 +55,7 @@ def _campaign(plan: CountPlan, out: Path, root: Path | None, work: Path | None, 
     if not from_zoo and max_experts != 0:
         train_missing(plan, root, work, max_experts, resources, log)
     experts, beyond = expert_entries(plan, root)
-    passed = [r for r, e in experts.items() if expert_return(e) >= plan.gate]
+    passed = [r for r, e in experts.items() if plan.passes(expert_return(e))]
     log(f"stage 2/4: {len(experts)} experts in the zoo for this plan's order, {len(passed)} at or above the gate {plan.gate:g}"
         + (f"; {len(beyond)} more beyond the first missing one, unused: {', '.join(beyond)}" if beyond else ""))
     if experts_only:

@@ -10,6 +10,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from genbot.data.config import CollectConfig
 from genbot.experts.config import PRESETS
+from genbot.policy.config import BEST_CHECKPOINT
 from genbot.resources import Resources
 from genbot.study.campaign.design import CurveStudent, deployed, distill_config
 from genbot.study.campaign.evaluation import evaluate_resources, evaluations, protocol
@@ -69,7 +70,7 @@ def train_students(plan: CountPlan, students: Sequence[CurveStudent], root: Path
     jobs, by_out = [], {}
     for student in students:
         key = student.key(plan)
-        policy = str(work.student(key) / "best.pt")
+        policy = str(work.student(key) / BEST_CHECKPOINT)
         job = DistillTask(tuple(str(work.demo(rid)) for rid in student.robots), str(work.student(key)), distill_config(plan, student),
                           distill.device, distill.nproc)
         tests, own = plan.robot_ids(plan.test), list(student.robots)
