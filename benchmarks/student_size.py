@@ -14,6 +14,8 @@ again: the study's `n06-s0` is the `cpu` side at its six robots.
 counts (the plan's floor on passes over one robot's worth of data set aside; the cosine schedule
 spans each run's own steps), each against the first: does more training on
 the same robots buy or cost held-out return?
+`--description-noise S1 S2 ...` compares the plan's student at these `distill_description_noise`
+levels (0 is the plan's own, read from the zoo where it holds it), each against the first.
 Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--epochs 1 2 5] [--work DIR] [--json F]
 """
 
@@ -56,6 +58,8 @@ def main() -> None:
     parser.add_argument("robots", nargs="+", help="training robots with zoo experts, e.g. quadruped/11")
     parser.add_argument("--plan", default="cpu-quadruped")
     parser.add_argument("--epochs", type=int, nargs="+", help="compare the plan's student at these epoch counts instead of two sizes")
+    parser.add_argument("--description-noise", type=float, nargs="+",
+                        help="compare the plan's student at these description-noise levels instead of two sizes")
     parser.add_argument("--work", help="work folder (demonstrations, students, evaluations; reused when run again)")
     parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
@@ -69,8 +73,12 @@ def main() -> None:
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
     student = CurveStudent("size", len(robots), 0, robots)
-    variants = ({f"{e} epochs": replace(base, distill_epochs=e, distill_min_robot_epochs=1) for e in args.epochs} if args.epochs else
-                {f"{size} URMA": replace(base, model=size) for size in ("cpu", "paper")})
+    if args.epochs:
+        variants = {f"{e} epochs": replace(base, distill_epochs=e, distill_min_robot_epochs=1) for e in args.epochs}
+    elif args.description_noise:
+        variants = {f"noise {n:g}": replace(base, distill_description_noise=n) for n in args.description_noise}
+    else:
+        variants = {f"{size} URMA": replace(base, model=size) for size in ("cpu", "paper")}
     results = {}
     for label, plan in variants.items():
         entry = stored(plan, student, zoo)

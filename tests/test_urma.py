@@ -10,6 +10,7 @@ import torch
 from genbot.data.demos import collect
 from genbot.data.config import CollectConfig
 from genbot.distill.data import SliceLoader, make_slices, open_robots
+from genbot.distill.objective import perturb_description
 from genbot.distill.train import distill, evaluate_loss
 from genbot.distill.config import DistillConfig
 from genbot.errors import GenbotError
@@ -167,6 +168,37 @@ def test_distillation_resumes(demos, tmp_path):
     # the cost counts every epoch, the resumed run's earlier ones included
     assert metrics["samples"] == sum(h["samples"] for h in metrics["history"]) > 0
     assert metrics["train_seconds"] == pytest.approx(sum(h["train_seconds"] for h in metrics["history"]))
+
+
+def test_description_noise_perturbs_only_the_description(demos):
+    """Each robot part gets its own draw, shared by its rows; proprioception, command and actions
+    are untouched; the relative spread is sigma; sigma 0 is the identity."""
+    from genbot import spec
+
+    robots = open_robots(demos)
+    loader = SliceLoader(robots, make_slices(robots, "train", 10, 8, 10), "mixed", 4096, 4, 1, seed=0)
+    batch = next(iter(loader))
+    g = torch.Generator().manual_seed(0)
+    assert perturb_description(batch, 0.0, g) is batch
+    noisy = perturb_description(batch, 0.2, g)
+    k = spec.GENERAL_VARYING_DIM
+    for before, after in zip(batch.parts, noisy.parts):
+        assert torch.equal(before.joint_obs, after.joint_obs) and torch.equal(before.actions, after.actions)
+        assert torch.equal(before.general_obs[:, :k], after.general_obs[:, :k])
+        nonzero = before.d != 0
+        ratio = after.d[nonzero] / before.d[nonzero]
+        assert 0.1 < float((ratio - 1).std()) < 0.3
+        constants = after.general_obs[:, k:] / before.general_obs[:, k:].where(before.general_obs[:, k:] != 0, torch.ones(()))
+        assert torch.allclose(constants, constants[:1].expand_as(constants))  # one draw per robot, not per row
+        assert not torch.allclose(after.general_obs[:, k:], before.general_obs[:, k:])
+
+
+def test_distillation_with_description_noise_records_it(demos, tmp_path):
+    cfg = DistillConfig(mode="mixed", epochs=1, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1,
+                        val_steps=10, model=SMALL, description_noise=0.1)
+    metrics = distill(demos, tmp_path, cfg)
+    assert metrics["best_val_loss"] is not None
+    assert torch.load(tmp_path / "best.pt", weights_only=False)["config"]["description_noise"] == 0.1
 
 
 def test_loader_ram_is_bounded_by_the_buffer(demos):

@@ -25,6 +25,12 @@ class DistillConfig:
     repeat: int = 3
     val_steps: int = 100
     env_fraction: float = 1.0  # use only this share of each robot's trajectories (pure data scaling, C8)
+    description_noise: float = 0.0
+    """Relative sd of a multiplicative Gaussian perturbation of each training robot's description
+    (its joint descriptors and general constants), drawn afresh for every robot in every batch
+    (`objective.perturb_description`): the student then sees a neighbourhood of each training
+    morphology instead of one point, and is pushed to change its actions smoothly between them.
+    0: the paper's cloning, descriptions as they are."""
     seed: int = 0
     model: URMAConfig = field(default_factory=URMAConfig)
 

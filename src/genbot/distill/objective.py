@@ -8,6 +8,7 @@ from typing import Sequence
 import torch
 from torch import nn
 
+from genbot import spec
 from genbot.distill.data import Batch, MixedBatch
 
 
@@ -41,6 +42,24 @@ def window_loss(net: nn.Module, window: Sequence[Batch | MixedBatch]) -> torch.T
                 [torch.cat([b.general_obs for b in p]) for p in parts])
     rows = [y.split([len(b) for b in p]) for y, p in zip(preds, parts)]
     return sum(masked_mse(y, b.actions, None) for r, p in zip(rows, parts) for y, b in zip(r, p)) / len(window)
+
+
+def perturb_description(b: Batch | MixedBatch, sigma: float, generator: torch.Generator) -> Batch | MixedBatch:
+    """`b` with each robot's description scaled by (1 + sigma * N(0, 1)) per number: one draw per
+    robot part, shared by the part's rows (a robot's descriptors and constants are the same in all
+    of its states), the proprioception, command and actions untouched. sigma 0 gives `b` itself."""
+    if sigma == 0:
+        return b
+    if isinstance(b, MixedBatch):
+        return MixedBatch([perturb_description(p, sigma, generator) for p in b.parts])
+
+    def scale(shape: tuple[int, ...]) -> torch.Tensor:
+        return 1 + sigma * torch.randn(shape, generator=generator).to(b.d.device)
+
+    per_sample = b.d.dim() == 3  # a padded batch: a description per row
+    k = spec.GENERAL_VARYING_DIM
+    constants = b.general_obs[:, k:] * scale((len(b), b.general_obs.shape[1] - k) if per_sample else (b.general_obs.shape[1] - k,))
+    return Batch(b.d * scale(tuple(b.d.shape)), b.joint_obs, torch.cat([b.general_obs[:, :k], constants], dim=1), b.actions, b.mask, b.robot)
 
 
 def adamw(model: nn.Module, learning_rate: float, weight_decay: float, betas: tuple[float, float]) -> torch.optim.AdamW:

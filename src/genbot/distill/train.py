@@ -29,7 +29,7 @@ from torch import nn
 from genbot.cpu_threads import torch_threads
 from genbot.distill.config import DistillConfig
 from genbot.distill.data import SliceLoader, make_slices, open_robots
-from genbot.distill.objective import adamw, masked_mse, window_loss
+from genbot.distill.objective import adamw, masked_mse, perturb_description, window_loss
 from genbot.errors import GenbotError
 from genbot.io import atomic_torch_save, atomic_write_json, atomic_write_text, read_jsonl, read_torch
 from genbot.policy.config import BEST_CHECKPOINT, LATEST_CHECKPOINT
@@ -118,13 +118,14 @@ def _train(
     if rank == 0:
         atomic_write_text(out / "progress.jsonl", "".join(json.dumps(row) + "\n" for row in history))
     step = start_epoch * updates_per_epoch
+    noise = torch.Generator().manual_seed(cfg.seed + 1000 * (rank + 1) + start_epoch)
     for epoch in range(start_epoch, cfg.epochs):
         t0, losses, window = time.perf_counter(), [], []
         samples = 0
         for i, batch in enumerate(train):
             if i >= batches_per_epoch:
                 break
-            window.append(batch.to(device))
+            window.append(perturb_description(batch.to(device), cfg.description_noise, noise))
             if len(window) < cfg.steps_per_update():  # an epoch's last, incomplete window is not trained on
                 continue
             loss = window_loss(net, window)

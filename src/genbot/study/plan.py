@@ -194,6 +194,8 @@ class CountPlan:
     distill_mode: str = "mixed"
     distill_learning_rate: float = 1e-3
     distill_buffer_slices: int = 64
+    distill_description_noise: float = 0.0
+    """`DistillConfig.description_noise`: 0, the paper's cloning, until a measurement says otherwise."""
     model: str = "cpu"
     eval_envs: int = 64
     """Envs per student evaluation (test and own robots): 24 test robots x 64 envs put the standard
@@ -262,6 +264,9 @@ class CountPlan:
             value = getattr(self, field_name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value:
                 fail(field_name, value, "a number")
+        if (not isinstance(self.distill_description_noise, (int, float)) or isinstance(self.distill_description_noise, bool)
+                or not 0 <= self.distill_description_noise < 1):
+            fail("distill_description_noise", self.distill_description_noise, "a number from 0 up to 1")
         if self.distill_learning_rate <= 0:
             fail("distill_learning_rate", self.distill_learning_rate, "a positive number")
         if self.expert_preset not in PRESETS:

@@ -117,6 +117,7 @@ def distill_config(plan: CountPlan, student: CurveStudent) -> DistillConfig:
     """How `plan` distils `student`: what training runs and what a stored student is checked against."""
     return DistillConfig(mode=plan.distill_mode, epochs=distill_epochs(plan, student), learning_rate=plan.distill_learning_rate,
                          buffer_slices=plan.distill_buffer_slices, env_fraction=student.data_fraction,
+                         description_noise=plan.distill_description_noise,
                          seed=plan.seed + student.seed, model=URMA_PRESETS[plan.model])
 
 
