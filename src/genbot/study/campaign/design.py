@@ -125,11 +125,14 @@ def schedule_mismatch(entry: store.Entry, plan: CountPlan, student: CurveStudent
     """The settings in which a stored student's training differs from what `plan` would run now
     (as "epochs 5, the plan's 1"); empty where it matches. A curve must not mix schedules, so a
     change to the plan's distillation retrains its students instead of keeping them silently.
-    Entries stored before the full config was recorded are compared on what they record: the
-    epochs, the batch mode and the URMA widths."""
+    A setting added to `DistillConfig` after an entry was stored counts at its default there (the
+    entry trained without it). Entries stored before the full config was recorded are compared on
+    what they record: the epochs, the batch mode and the URMA widths."""
     want = json.loads(json.dumps(asdict(distill_config(plan, student))))
     have = entry.data.get("config")
-    if have is None:
+    if have is not None:
+        have = {**json.loads(json.dumps(asdict(DistillConfig()))), **have}
+    else:
         have = {"epochs": entry.data.get("distill", {}).get("epochs"), "mode": entry.data.get("distill", {}).get("mode"),
                 "model": entry.data.get("model_config")}
     differ = [f"{k} {have[k]}, the plan's {want[k]}" if not isinstance(want[k], dict) else f"another {k}"
