@@ -81,6 +81,35 @@ def test_a_segmented_mixed_batch_equals_the_per_sample_padded_computation():
     torch.testing.assert_close(grads[0][1], grads[1][1], atol=1e-5, rtol=1e-4)
 
 
+@pytest.mark.parametrize("size", ["paper", "cpu"])
+def test_segments_of_one_joint_count_run_stacked_with_the_same_numbers(size):
+    """Mixed batches stack the segments of each joint count (rows padded to the group's largest):
+    interleaved joint counts, uneven segment sizes, folded (many rows) and unfolded (one row)
+    groups give each segment's actions alone, and the loss's gradient of the per-sample padded batch."""
+    torch.manual_seed(2)
+    model = URMA(URMA_PRESETS[size])
+    shapes = ((12, 30), (8, 3), (12, 7), (16, 1), (12, 1), (8, 25), (16, 1), (20, 9))
+    items = [(torch.randn(j, 18), torch.randn(b, j, 3), torch.randn(b, 20)) for j, b in shapes]
+    segments = model.forward_segments([d for d, _, _ in items], [o for _, o, _ in items], [g for _, _, g in items])
+    for seg, (dj, oj, gj) in zip(segments, items):
+        torch.testing.assert_close(seg, model(dj, oj, gj), atol=1e-5, rtol=0)
+    targets = [torch.randn(o.shape[0], d.shape[0]) for d, o, _ in items]
+    d, o, g, mask = pad_batch(items)
+    padded_targets = torch.zeros(len(o), d.shape[1])
+    row = 0
+    for t in targets:
+        padded_targets[row : row + len(t), : t.shape[1]] = t
+        row += len(t)
+    grads = []
+    for loss in (lambda: sum(((y - t) ** 2).sum() for y, t in zip(model.forward_segments([i[0] for i in items], [i[1] for i in items],
+                                                                                        [i[2] for i in items]), targets)),
+                 lambda: (((model(d, o, g, mask) - padded_targets) ** 2) * mask).sum()):
+        model.zero_grad()
+        loss().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]))
+    torch.testing.assert_close(grads[0], grads[1], atol=1e-4, rtol=1e-4)
+
+
 def test_a_per_robot_window_in_one_pass_equals_accumulating_its_mini_batches():
     """The 8 one-robot mini-batches of a `per-robot` optimizer step run as one segmented pass, one
     segment per robot (robot 0 gives two), with the core's first layer folded into the attention

@@ -15,11 +15,15 @@ actions are zero). Pooling is an einsum, never a B x J x M x F tensor. Descripto
 by the whole batch ([J, 18], one robot) or given per sample ([B, J, 18]); in the shared case
 everything computed from d_j alone is computed once, and the decoder's first layer is split
 into its three input blocks, so per sample and joint only the small latent product remains.
+A batch is computed as groups (`_Group`): robots of one joint count stacked, so that a mixed
+batch of many robots costs a few passes, not one per robot.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -79,65 +83,71 @@ class URMA(nn.Module):
         """f_phi^h(d_j) of every head, [..., J, heads * mask_dim]."""
         return torch.cat([h.description_latent(d) for h in self.heads], -1)
 
-    def _encode_segments(
-        self, ds: list[torch.Tensor], joint_obs: list[torch.Tensor], general_obs: torch.Tensor, masks: list[torch.Tensor | None]
-    ) -> tuple[torch.Tensor, list[torch.Tensor]]:
-        """(z_action of all segments' rows [sum B, core], per segment the joint-state latents [B, J, heads * L]).
+    def _encode_groups(self, groups: list["_Group"], general_obs: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """(z_action [N, core] of the batch's N rows in batch order, per group the joint-state
+        latents [R, B, J, heads * L]).
 
-        The pooled latent [B, heads * M * L] is linear in the joint-state latents, so for one robot's
-        segment (shared d) the core's first layer can be folded into the attention: per head,
-        K[j, l, :] = sum_m attention[j, m] W[:, m, l], computed once per segment (one matrix product
-        for all segments), and then each sample costs a [heads * J * L] x core product instead of
-        [heads * M * L] x core (paper size, 12 joints: 288 against 3,072). A segment is folded only
-        where that costs less (batch > J / (1 - J / M)); both orders give the same numbers to float
-        rounding. The first layer's weight is split once (not sliced per use, whose backward would
-        zero-fill a full-size gradient per slice).
+        The pooled latent [B, heads * M * L] is linear in the joint-state latents, so for a robot's
+        rows (shared d) the core's first layer can be folded into the attention: per head,
+        K[j, l, :] = sum_m attention[j, m] W[:, m, l], computed once per robot (one batched matrix
+        product per group), and then each sample costs a [heads * J * L] x core product instead of
+        [heads * M * L] x core (paper size, 12 joints: 288 against 3,072). A group is folded only
+        where that costs less (rows per robot > J / (1 - J / M)); both orders give the same numbers
+        to float rounding. The first layer's weight is split once (not sliced per use, whose
+        backward would zero-fill a full-size gradient per slice).
         """
         heads, m, latent = len(self.heads), self.cfg.mask_dim, self.cfg.joint_latent_dim
         first = self.core[0]
         w, w_general = first.weight.split([heads * m * latent, self.cfg.general_latent_dim], 1)
-        attentions = [[head.attention(d) for head in self.heads] for d in ds]  # per head [(B,) J, M]
-        fold = [d.dim() == 2 and o.shape[1] < m and o.shape[0] * (1 - o.shape[1] / m) > o.shape[1] for d, o in zip(ds, joint_obs)]
-        folded: list[torch.Tensor] = []
-        if any(fold):  # [heads, sum J, M] @ [heads, M, L * out], split back per segment
-            w_by_head = w.view(-1, heads, m, latent).permute(1, 2, 3, 0).reshape(heads, m, -1)
-            k = torch.cat([torch.stack(a) for a, f in zip(attentions, fold) if f], 1) @ w_by_head
-            folded = list(k.split([o.shape[1] for o, f in zip(joint_obs, fold) if f], 1))
-        projected, states = [], []
-        for attention, o, mask, f in zip(attentions, joint_obs, masks, fold):
-            state = [F.elu(head.state(o)) for head in self.heads]  # [B, J, L] each
-            weighted = state if mask is None else [s * mask.to(o.dtype)[..., None] for s in state]
-            if f:
-                projected.append(torch.stack(weighted, 1).flatten(1) @ folded.pop(0).reshape(-1, w.shape[0]))
+        projected, states, rows, w_by_head = [], [], [], None
+        for g in groups:
+            attention = [head.attention(g.d) for head in self.heads]  # [R, J, M] each
+            state = [F.elu(head.state(g.joint_obs)) for head in self.heads]  # [R, B, J, L] each
+            if g.mask is not None:
+                state = [s * g.mask.to(s.dtype)[..., None] for s in state]
+            r, b, j = g.joint_obs.shape[:3]
+            if j < m and b * (1 - j / m) > j:  # [heads, R * J, M] @ [heads, M, L * out] -> K [R, heads * J * L, out]
+                if w_by_head is None:
+                    w_by_head = w.view(-1, heads, m, latent).permute(1, 2, 3, 0).reshape(heads, m, -1)
+                k = (torch.stack(attention).flatten(1, 2) @ w_by_head).view(heads, r, j * latent, -1).transpose(0, 1)
+                x = torch.stack(state, 2).flatten(2) @ k.reshape(r, heads * j * latent, -1)
             else:
-                equation = "jm,bjl->bml" if attention[0].dim() == 2 else "bjm,bjl->bml"
-                pooled = torch.cat([torch.einsum(equation, a, s).flatten(1) for a, s in zip(attention, weighted)], -1)
-                projected.append(pooled @ w.T)
+                x = torch.cat([torch.einsum("rjm,rbjl->rbml", a, s).flatten(2) for a, s in zip(attention, state)], -1) @ w.T
+            projected.append(x.flatten(0, 1) if g.keep is None else x[g.keep])
             states.append(torch.cat(state, -1))
-        x = torch.cat(projected) + F.linear(self.general(general_obs), w_general, first.bias)
+            rows.append(g.rows)
+        x = torch.cat(projected)
+        if len(groups) > 1:  # back into batch order
+            x = x[torch.argsort(torch.cat(rows))]
+        x = x + F.linear(self.general(general_obs), w_general, first.bias)
         for layer in list(self.core)[1:]:
             x = layer(x)
         return x, states
 
-    def _decode(self, z: torch.Tensor, states: torch.Tensor, d: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    def _decode(self, z: torch.Tensor, groups: list["_Group"], states: list[torch.Tensor]) -> list[torch.Tensor]:
+        """Actions [R, B, J] per group (padding rows hold garbage) from z_action [N, core].
+
+        decoder_in([z, states, g(d)]) runs as a sum of three products, each at its own rate: z per
+        row (once for all groups), the joint states per row and joint, g(d) per robot and joint.
+        Its weight is split once (slicing it per group would zero-fill a full-size gradient each)."""
         c, s = self.cfg.core_dims[-1], self.cfg.heads * self.cfg.joint_latent_dim
-        w, b = self.decoder_in.weight, self.decoder_in.bias
-        # decoder_in([z, states, g(d)]) as a sum of three products, each at its own rate.
-        hidden = (
-            (z @ w[:, :c].T)[:, None, :]
-            + states.detach() @ w[:, c : c + s].T
-            + self.action_description(d) @ w[:, c + s :].T
-            + b
-        )
-        actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-spec.ACTION_CLIP, spec.ACTION_CLIP)
-        return actions if mask is None else actions * mask.to(actions.dtype)
+        w_z, w_states, w_description = self.decoder_in.weight.split([c, s, self.cfg.action_description_dim], 1)
+        zw = z @ w_z.T
+        out = []
+        for g, state in zip(groups, states):
+            r, rows = g.joint_obs.shape[:2]
+            hidden = ((zw.view(r, rows, -1) if g.padded_rows is None else zw[g.padded_rows])[:, :, None, :]
+                      + state.detach() @ w_states.T + (self.action_description(g.d) @ w_description.T)[:, None] + self.decoder_in.bias)
+            actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-spec.ACTION_CLIP, spec.ACTION_CLIP)
+            out.append(actions if g.mask is None else actions * g.mask.to(actions.dtype))
+        return out
 
     def encode(
         self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(z_action [B, core], joint-state latents [B, J, heads * 8])."""
-        z, [states] = self._encode_segments([d], [joint_obs], general_obs, [mask])
-        return z, states
+        z, [states] = self._encode_groups([_Group.of_batch(d, joint_obs, mask)], general_obs)
+        return z, states.flatten(0, 1)
 
     def forward(
         self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
@@ -146,23 +156,30 @@ class URMA(nn.Module):
         given lists (one entry per robot), `forward_segments`."""
         if isinstance(d, (list, tuple)):
             return self.forward_segments(d, joint_obs, general_obs)
-        z, states = self.encode(d, joint_obs, general_obs, mask)
-        return self._decode(z, states, d, mask)
+        g = _Group.of_batch(d, joint_obs, mask)
+        z, states = self._encode_groups([g], general_obs)
+        return self._decode(z, [g], states)[0].flatten(0, 1)
 
     def forward_segments(
         self, ds: list[torch.Tensor], joint_obs: list[torch.Tensor], general_obs: list[torch.Tensor]
     ) -> list[torch.Tensor]:
         """A batch that mixes robots as one segment per robot: actions [B_s, J_s] per segment.
 
-        Every descriptor-only part (attention, action-description encoding) runs once per segment,
-        as in a one-robot batch, and the core MLP runs once on all rows together; nothing is padded.
+        Segments of one joint count run stacked, as one group ([robots, rows, J, ...], rows padded
+        to the group's largest segment): every layer then runs once per joint count, not once per
+        robot, and descriptor-only parts (attention, action-description encoding) once per robot.
+        With the CPU study's 24 quadrupeds in a batch of 512 that is 4 passes instead of 24: against
+        one pass per robot, 1.4-1.7x the optimizer steps per second at 24 robots (`cpu` URMA; 1.3x
+        paper-size), 1.5-2.1x at 48, a one-robot batch unchanged within the host's noise
+        (`benchmarks/results/segments_2026-12-24.txt`). The core MLP runs once on all rows.
         The same numbers as `forward` on each segment alone.
         """
-        z, states = self._encode_segments(list(ds), list(joint_obs), torch.cat(general_obs), [None] * len(ds))
-        out, start = [], 0
-        for segment, d in zip(states, ds):
-            out.append(self._decode(z[start : start + len(segment)], segment, d, None))
-            start += len(segment)
+        groups = _Group.of_segments(list(ds), list(joint_obs))
+        z, states = self._encode_groups(groups, torch.cat(list(general_obs)))
+        out: list[torch.Tensor] = [torch.empty(0)] * len(ds)
+        for g, actions in zip(groups, self._decode(z, groups, states)):
+            for k, (i, n) in enumerate(zip(g.segments, g.sizes)):
+                out[i] = actions[k, :n]
         return out
 
     def action_log_std(self, d: torch.Tensor) -> torch.Tensor:
@@ -170,6 +187,52 @@ class URMA(nn.Module):
         if self.log_std is None:
             raise RuntimeError("this URMA was built without the log-std head")
         return self.log_std(self.action_description(d)).squeeze(-1)
+
+
+@dataclass(eq=False)
+class _Group:
+    """Rows that share a joint count J, stacked as R robots x B rows: d [R, J, 18], joint_obs
+    [R, B, J, 3], mask [R, B, J] (real joints; None: all). A mixed batch's group pads each robot's
+    rows to its largest segment: `keep` [R, B] marks real rows, `rows` gives their positions in the
+    batch, `padded_rows` [R, B] the same with 0 at the padding. A plain batch is one group, R = 1
+    with shared descriptors, or R = B robots of one row each with per-sample ones."""
+
+    d: torch.Tensor
+    joint_obs: torch.Tensor
+    mask: torch.Tensor | None = None
+    segments: tuple[int, ...] = (0,)
+    sizes: tuple[int, ...] = ()
+    """Per stacked robot: its segment's index in the batch and its real rows (`forward_segments`)."""
+    keep: torch.Tensor | None = None
+    rows: torch.Tensor | None = None
+    padded_rows: torch.Tensor | None = None
+
+    @staticmethod
+    def of_batch(d: torch.Tensor, joint_obs: torch.Tensor, mask: torch.Tensor | None) -> "_Group":
+        if d.dim() == 2:
+            return _Group(d[None], joint_obs[None], None if mask is None else mask[None], sizes=(len(joint_obs),))
+        return _Group(d, joint_obs[:, None], None if mask is None else mask[:, None])
+
+    @staticmethod
+    def of_segments(ds: list[torch.Tensor], joint_obs: list[torch.Tensor]) -> list["_Group"]:
+        if len(ds) == 1:
+            return [_Group.of_batch(ds[0], joint_obs[0], None)]
+        starts = [0]
+        for o in joint_obs:
+            starts.append(starts[-1] + len(o))
+        by_joints: dict[int, list[int]] = {}
+        for i, d in enumerate(ds):
+            by_joints.setdefault(d.shape[0], []).append(i)
+        groups = []
+        for segments in by_joints.values():
+            sizes = [len(joint_obs[i]) for i in segments]
+            b = max(sizes)
+            o = torch.stack([F.pad(joint_obs[i], (0, 0, 0, 0, 0, b - n)) for i, n in zip(segments, sizes)])
+            keep = torch.arange(b, device=o.device)[None] < torch.tensor(sizes, device=o.device)[:, None]
+            padded_rows = torch.tensor(starts, device=o.device)[list(segments)][:, None] + torch.arange(b, device=o.device)
+            groups.append(_Group(torch.stack([ds[i] for i in segments]), o, None, tuple(segments), tuple(sizes), keep,
+                                 padded_rows[keep], padded_rows * keep))
+        return groups
 
 
 def parameter_count(model: nn.Module) -> int:
