@@ -16,7 +16,8 @@ spans each run's own steps), each against the first: does more training on
 the same robots buy or cost held-out return?
 `--description-noise S1 S2 ...` compares the plan's student at these `distill_description_noise`
 levels (0 is the plan's own, read from the zoo where it holds it), each against the first.
-Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--epochs 1 2 5] [--work DIR] [--json F]
+Run: .venv/bin/python benchmarks/student_size.py quadruped/11 quadruped/179 quadruped/274 [--epochs 1 2 5 | --description-noise 0 0.1]
+     [--seed S] [--work DIR] [--json F]
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, nargs="+", help="compare the plan's student at these epoch counts instead of two sizes")
     parser.add_argument("--description-noise", type=float, nargs="+",
                         help="compare the plan's student at these description-noise levels instead of two sizes")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="the subset seed of the plan's student to pair with (its distillation seed is the plan's seed + this; default 0)")
     parser.add_argument("--work", help="work folder (demonstrations, students, evaluations; reused when run again)")
     parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
@@ -68,11 +71,11 @@ def main() -> None:
     robots = tuple(str(RobotId.parse(r)) for r in args.robots)
     experts = {r: expert_return(store.get(store.expert_id(r), zoo)) for r in robots}
     print(machine_line())
-    print(f"plan {base.name}: {distill_epochs(base, CurveStudent('size', len(robots), 0, robots))} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
+    print(f"plan {base.name}: {distill_epochs(base, CurveStudent('size', len(robots), args.seed, robots))} epochs {base.distill_mode}, lr {base.distill_learning_rate:g}, "
           f"{base.collect_steps} x {base.collect_envs} demonstration steps per robot; evaluation {base.eval_envs} envs x {base.eval_steps} steps")
     print("experts on their own robots: " + ", ".join(f"{r} {v:.2f}" for r, v in experts.items()))
     work = Path(args.work or tempfile.mkdtemp(prefix="student_size_"))
-    student = CurveStudent("size", len(robots), 0, robots)
+    student = CurveStudent("size", len(robots), args.seed, robots)
     if args.epochs:
         variants = {f"{e} epochs": replace(base, distill_epochs=e, distill_min_robot_epochs=1) for e in args.epochs}
     elif args.description_noise:

@@ -195,7 +195,11 @@ class CountPlan:
     distill_learning_rate: float = 1e-3
     distill_buffer_slices: int = 64
     distill_description_noise: float = 0.0
-    """`DistillConfig.description_noise`: 0, the paper's cloning, until a measurement says otherwise."""
+    """`DistillConfig.description_noise`. Still 0 (the paper's cloning), so that every student of the
+    curve shares one schedule, although 0.1 measured far better: on n24-s0's robots, data and seed
+    it lifted the test mean from 10.87 to 16.60 (+5.73, 95 % +3.97 to +7.50) at the same 0.94x on
+    its own robots, 0.3 to 17.19 at 0.86x (docs/experiments/2026-12-24d). Raising it retrains every
+    student (`schedule_mismatch`), about 3 hours of 2 cores for the whole curve."""
     model: str = "cpu"
     eval_envs: int = 64
     """Envs per student evaluation (test and own robots): 24 test robots x 64 envs put the standard
