@@ -185,8 +185,8 @@ def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
     assert schedule_mismatch(entry, replace(plan, seed=9), student) == [f"seed {plan.seed}, the plan's 9"]
     # a setting the entry predates counts at its default: no description noise
     older = SimpleNamespace(data={**entry.data, "config": {k: v for k, v in config.items() if k != "description_noise"}})
-    assert schedule_mismatch(older, plan, student) == []
-    assert schedule_mismatch(older, replace(plan, distill_description_noise=0.1), student) == ["description_noise 0.0, the plan's 0.1"]
+    assert schedule_mismatch(older, replace(plan, distill_description_noise=0.0), student) == []
+    assert schedule_mismatch(older, plan, student) == [f"description_noise 0.0, the plan's {plan.distill_description_noise}"]
     # an entry from before the config was recorded: compared on its epochs, batch mode and widths
     legacy = SimpleNamespace(data={"distill": {"epochs": config["epochs"], "mode": "mixed"}, "model_config": config["model"]})
     assert schedule_mismatch(legacy, plan, student) == []

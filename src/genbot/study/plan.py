@@ -194,12 +194,12 @@ class CountPlan:
     distill_mode: str = "mixed"
     distill_learning_rate: float = 1e-3
     distill_buffer_slices: int = 64
-    distill_description_noise: float = 0.0
-    """`DistillConfig.description_noise`. Still 0 (the paper's cloning), so that every student of the
-    curve shares one schedule, although 0.1 measured far better: on n24-s0's robots, data and seed
-    it lifted the test mean from 10.87 to 16.60 (+5.73, 95 % +3.97 to +7.50) at the same 0.94x on
-    its own robots, 0.3 to 17.19 at 0.86x (docs/experiments/2026-12-24d). Raising it retrains every
-    student (`schedule_mismatch`), about 3 hours of 2 cores for the whole curve."""
+    distill_description_noise: float = 0.1
+    """`DistillConfig.description_noise`: each training robot's descriptors and general constants
+    scaled by 1 + 0.1 N(0, 1) per batch, so the student sees the space around its training robots,
+    not 24 points of it. On n24-s0's robots, data and seed it lifted the test mean from 10.87 to 16.60
+    (+5.73, 95 % +3.97 to +7.50) at the same 0.94x on its own robots, and n24-s1's from 9.11 to 15.88
+    (+6.77); 0.3 gave 17.19 at 0.86x (docs/experiments/2026-12-24d). The paper's cloning is 0."""
     model: str = "cpu"
     eval_envs: int = 64
     """Envs per student evaluation (test and own robots): 24 test robots x 64 envs put the standard
@@ -308,7 +308,7 @@ COUNT_PLANS: dict[str, CountPlan] = {
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
-batches) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth of one robot's samples
+batches, description noise 0.1) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth of one robot's samples
 where that is more (5 epochs: 0.96x of their experts' mean on quadruped/11 and /179 at 173 s per
 robot, collection included, benchmarks/results/distill_gate_5epochs_2026-12-18.json), on
 `SIDE_BY_SIDE`. `pipeline` is the main job's: the same schedule on the zoo's first
