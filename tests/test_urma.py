@@ -199,6 +199,27 @@ def test_distillation_resumes(demos, tmp_path):
     assert metrics["train_seconds"] == pytest.approx(sum(h["train_seconds"] for h in metrics["history"]))
 
 
+def test_a_resumed_distillation_trains_as_an_unbroken_one(demos, tmp_path):
+    """Stopped after its first epoch's checkpoint and resumed, a run with description noise ends on
+    the very weights of one that never stopped: data order and noise restart from (seed, epoch)."""
+    cfg = DistillConfig(mode="mixed", epochs=2, batch_size=16, accumulation=2, slice_steps=10, slice_envs=8, buffer_slices=4, repeat=1,
+                        val_steps=10, model=SMALL, description_noise=0.1)
+    distill(demos, tmp_path / "unbroken", cfg)
+
+    class Stop(Exception):
+        pass
+
+    def stop_in_second_epoch(row: dict) -> None:
+        if row["epoch"] == 1:
+            raise Stop
+
+    with pytest.raises(Stop):
+        distill(demos, tmp_path / "broken", cfg, on_step=stop_in_second_epoch)
+    distill(demos, tmp_path / "broken", cfg, resume=True)
+    unbroken, resumed = (torch.load(tmp_path / d / "latest.pt", weights_only=False)["model"] for d in ("unbroken", "broken"))
+    assert all(torch.equal(unbroken[k], resumed[k]) for k in unbroken)
+
+
 def test_description_noise_perturbs_only_the_description(demos):
     """Each robot part gets its own draw, shared by its rows; proprioception, command and actions
     are untouched; the relative spread is sigma; sigma 0 is the identity."""

@@ -117,8 +117,8 @@ class SliceLoader:
             raise GenbotError(f"--mode {mode}: expected per-robot or mixed")
         self.robots, self.slices, self.mode = robots, slices, mode
         self.batch_size, self.buffer_slices, self.repeat = batch_size, max(1, buffer_slices), max(1, repeat)
+        self.seed, self.shuffle = seed, shuffle
         self.rng = np.random.default_rng(seed)
-        self.shuffle = shuffle
         self._files: dict[int, h5py.File] = {}
 
     def _read(self, s: Slice) -> dict[str, torch.Tensor]:
@@ -139,6 +139,11 @@ class SliceLoader:
         if self.mode == "per-robot":
             return sum(-(-n // self.batch_size) for n in samples)
         return -(-sum(samples) // self.batch_size)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw the next pass's order from (seed, epoch) alone, so that a run resumed at `epoch`
+        reads the same batches as one that never stopped (as `DistributedSampler.set_epoch`)."""
+        self.rng = np.random.default_rng((self.seed, epoch))
 
     def close(self) -> None:
         for f in self._files.values():

@@ -53,13 +53,12 @@ def perturb_description(b: Batch | MixedBatch, sigma: float, generator: torch.Ge
     if isinstance(b, MixedBatch):
         return MixedBatch([perturb_description(p, sigma, generator) for p in b.parts])
 
-    def scale(shape: tuple[int, ...]) -> torch.Tensor:
+    def scale(*shape: int) -> torch.Tensor:
         return 1 + sigma * torch.randn(shape, generator=generator).to(b.d.device)
 
-    per_sample = b.d.dim() == 3  # a padded batch: a description per row
     k = spec.GENERAL_VARYING_DIM
-    constants = b.general_obs[:, k:] * scale((len(b), b.general_obs.shape[1] - k) if per_sample else (b.general_obs.shape[1] - k,))
-    return Batch(b.d * scale(tuple(b.d.shape)), b.joint_obs, torch.cat([b.general_obs[:, :k], constants], dim=1), b.actions, b.mask, b.robot)
+    constants = b.general_obs[:, k:] * scale(b.general_obs.shape[1] - k)
+    return Batch(b.d * scale(*b.d.shape), b.joint_obs, torch.cat([b.general_obs[:, :k], constants], dim=1), b.actions, b.mask, b.robot)
 
 
 def adamw(model: nn.Module, learning_rate: float, weight_decay: float, betas: tuple[float, float]) -> torch.optim.AdamW:

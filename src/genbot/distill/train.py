@@ -23,6 +23,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -118,8 +119,11 @@ def _train(
     if rank == 0:
         atomic_write_text(out / "progress.jsonl", "".join(json.dumps(row) + "\n" for row in history))
     step = start_epoch * updates_per_epoch
-    noise = torch.Generator().manual_seed(cfg.seed + 1000 * (rank + 1) + start_epoch)
+    noise = torch.Generator()
     for epoch in range(start_epoch, cfg.epochs):
+        # every random stream restarts from (seed, rank, epoch): a resumed run trains as an unbroken one
+        train.set_epoch(epoch)
+        noise.manual_seed(int(np.random.SeedSequence((cfg.seed, rank, epoch)).generate_state(1)[0]))
         t0, losses, window = time.perf_counter(), [], []
         samples = 0
         for i, batch in enumerate(train):

@@ -127,14 +127,15 @@ def schedule_mismatch(entry: store.Entry, plan: CountPlan, student: CurveStudent
     change to the plan's distillation retrains its students instead of keeping them silently.
     A setting added to `DistillConfig` after an entry was stored counts at its default there (the
     entry trained without it). Entries stored before the full config was recorded are compared on
-    what they record: the epochs, the batch mode and the URMA widths."""
+    what they record: the epochs, the batch mode and the URMA widths, and no description noise
+    (it came after)."""
     want = json.loads(json.dumps(asdict(distill_config(plan, student))))
     have = entry.data.get("config")
     if have is not None:
         have = {**json.loads(json.dumps(asdict(DistillConfig()))), **have}
     else:
         have = {"epochs": entry.data.get("distill", {}).get("epochs"), "mode": entry.data.get("distill", {}).get("mode"),
-                "model": entry.data.get("model_config")}
+                "model": entry.data.get("model_config"), "description_noise": 0.0}
     differ = [f"{k} {have[k]}, the plan's {want[k]}" if not isinstance(want[k], dict) else f"another {k}"
               for k in have if k in want and have[k] != want[k]]
     collect = entry.data.get("collect")
