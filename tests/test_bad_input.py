@@ -31,6 +31,7 @@ CASES = [
     (("distill", "--data", "adir", "--lr", "nan"), "--lr"),
     (("distill", "--data", "adir", "--weight-decay", "-1"), "--weight-decay"),
     (("distill", "--data", "adir", "--repeat", "0"), "--repeat"),
+    (("distill", "--data", "adir", "--description-noise", "1.5"), "--description-noise"),
     (("generate", "newdir", "--jobs", "0"), "--jobs"),
     (("experts", "--robots", "quadruped:train", "--workers", "0"), "--workers"),
     (("experts", "--robots", "quadruped:train", "--retries", "-1"), "--retries"),

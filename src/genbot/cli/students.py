@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from genbot.cli.args import (
-    COUNT, NONNEGATIVE_FLOAT, POSITIVE, POSITIVE_FLOAT, add_resource_args, add_robot_file_args, command, stage_resources,
+    COUNT, NONNEGATIVE_FLOAT, POSITIVE, POSITIVE_FLOAT, UNIT_INTERVAL, add_resource_args, add_robot_file_args, command, stage_resources,
 )
 from genbot.cli.console import progress_bar, rich_console
 from genbot.cli.inputs import policy_env, policy_from, robot_from, slug, urma_from
@@ -68,7 +68,7 @@ def cmd_distill(args: argparse.Namespace) -> None:
         if not files:
             raise GenbotError(f"--robots {args.robots}: none of the files in {args.data} belong to that selection")
     cfg = DistillConfig(mode=args.mode, epochs=args.epochs, batch_size=args.batch_size, buffer_slices=args.buffer_slices,
-                        repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr)
+                        repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr, description_noise=args.description_noise)
     console = rich_console()
     console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
     with progress_bar(console, "distill") as progress:
@@ -166,6 +166,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeat", type=POSITIVE, default=DistillConfig.repeat)
     p.add_argument("--lr", type=POSITIVE_FLOAT, default=DistillConfig.learning_rate)
     p.add_argument("--weight-decay", type=NONNEGATIVE_FLOAT, default=DistillConfig.weight_decay)
+    p.add_argument("--description-noise", type=UNIT_INTERVAL, default=DistillConfig.description_noise, metavar="SIGMA",
+                   help="scale each robot's description by 1 + SIGMA N(0, 1) per batch (the study's plans use 0.1; 0: the paper's cloning)")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--threads", type=POSITIVE, default=1,
                    help="torch threads on the CPU (default: 1, faster than 2 on a passive OpenMP pool: genbot.cpu_threads)")

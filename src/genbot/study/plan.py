@@ -269,8 +269,8 @@ class CountPlan:
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value:
                 fail(field_name, value, "a number")
         if (not isinstance(self.distill_description_noise, (int, float)) or isinstance(self.distill_description_noise, bool)
-                or not 0 <= self.distill_description_noise < 1):
-            fail("distill_description_noise", self.distill_description_noise, "a number from 0 up to 1")
+                or not 0 <= self.distill_description_noise <= 1):
+            fail("distill_description_noise", self.distill_description_noise, "a number in [0, 1]")
         if self.distill_learning_rate <= 0:
             fail("distill_learning_rate", self.distill_learning_rate, "a positive number")
         if self.expert_preset not in PRESETS:

@@ -358,8 +358,9 @@ def figure(summary: dict[str, Any], path: Path) -> None:
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.5))
     jitter = np.random.default_rng(0)
-    for p in summary["points"]:  # each test robot (mean over seeds), faint, behind the means
-        ax.scatter(p["count"] * np.exp(jitter.uniform(-0.08, 0.08, len(p["per_robot"]))), p["per_robot"], color="gray", alpha=0.2, s=8)
+    for i, p in enumerate(summary["points"]):  # each test robot (mean over seeds), faint, behind the means
+        ax.scatter(p["count"] * np.exp(jitter.uniform(-0.08, 0.08, len(p["per_robot"]))), p["per_robot"], color="gray", alpha=0.2, s=8,
+                   label="each test robot (mean over seeds)" if i == 0 else None)
     for row in summary["students"]:
         if row["curve"] == "C2":
             ax.scatter([row["count"]], [row["test_mean"]], color="tab:blue", alpha=0.4, s=18)
