@@ -187,7 +187,7 @@ def test_a_stored_student_distilled_on_another_schedule_is_told_apart():
     older = SimpleNamespace(data={**entry.data, "config": {k: v for k, v in config.items() if k != "description_noise"}})
     assert schedule_mismatch(older, replace(plan, distill_description_noise=0.0), student) == []
     assert schedule_mismatch(older, plan, student) == [f"description_noise 0.0, the plan's {plan.distill_description_noise}"]
-    # an entry from before the config was recorded: compared on its epochs, batch mode and widths
+    # an entry from before the config was recorded: compared on its epochs, batch mode and widths, as noiseless
     legacy = SimpleNamespace(data={"distill": {"epochs": config["epochs"], "mode": "mixed"}, "model_config": config["model"]})
     assert schedule_mismatch(legacy, replace(plan, distill_description_noise=0.0), student) == []
     assert schedule_mismatch(legacy, plan, student) == [f"description_noise 0.0, the plan's {plan.distill_description_noise}"]

@@ -68,7 +68,8 @@ def cmd_distill(args: argparse.Namespace) -> None:
         if not files:
             raise GenbotError(f"--robots {args.robots}: none of the files in {args.data} belong to that selection")
     cfg = DistillConfig(mode=args.mode, epochs=args.epochs, batch_size=args.batch_size, buffer_slices=args.buffer_slices,
-                        repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr, description_noise=args.description_noise)
+                        repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr,
+                        description_noise=args.description_noise)
     console = rich_console()
     console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
     with progress_bar(console, "distill") as progress:

@@ -58,6 +58,9 @@ def export_onnx(model: URMA, path: Path) -> Path:
     buffer = io.BytesIO()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
+        # The trace's one shape test, `URMA._encode_groups` choosing the folded first core layer, sees the
+        # example's one-row-per-robot groups and records the plain product, right for any shape.
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         torch.onnx.export(_Exported(model), args, buffer, dynamo=False, input_names=list(INPUTS), output_names=["actions"],
                           opset_version=OPSET, dynamic_axes=axes)
     proto = onnx.load_from_string(buffer.getvalue())

@@ -308,8 +308,8 @@ COUNT_PLANS: dict[str, CountPlan] = {
 }
 """`cpu-quadruped` (issue 25's C2 at CPU scale): the 36-robot draw above, the `cpu` expert preset
 for 1000 iterations, a gate of 20/60, students of the `cpu` URMA size distilled offline (mixed
-batches, description noise 0.1) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth of one robot's samples
-where that is more (5 epochs: 0.96x of their experts' mean on quadruped/11 and /179 at 173 s per
+batches, description noise 0.1) from 600 x 256 samples per robot for 2 epochs, or 5 passes' worth
+of one robot's samples where that is more (5 epochs: 0.96x of their experts' mean on quadruped/11 and /179 at 173 s per
 robot, collection included, benchmarks/results/distill_gate_5epochs_2026-12-18.json), on
 `SIDE_BY_SIDE`. `pipeline` is the main job's: the same schedule on the zoo's first
 `PIPELINE_ROBOTS` passed experts (3 epochs for its 2 robots), tested on 4 held-out quadrupeds; of
