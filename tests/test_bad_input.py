@@ -184,6 +184,7 @@ COUNT_PLANS = [
     ({"resources": {"collect": {"backend": "gpu"}}}, "--backend gpu"), ({"expert_extend_to": 2}, "expert_extend_to"), ({"model": "huge"}, "model"), ({"gate": "high"}, "gate"), ({"seeds": 0}, "seeds"), ({"train": [11, 11]}, "distinct"),
     ({"distill_min_robot_epochs": 0}, "distill_min_robot_epochs"), ({"targets": {"speed": 1.0}}, "targets"),
     ({"targets": {"pass_rate": "most"}}, "targets"), ({"targets": {"pass_rate": float("inf")}}, "targets"),
+    ({"distill_description_noise": "some"}, "distill_description_noise"), ({"distill_description_noise": 1.5}, "distill_description_noise"),
 ]
 
 

@@ -264,12 +264,11 @@ class CountPlan:
             value = getattr(self, field_name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 0:
                 fail(field_name, value, "a non-negative integer")
-        for field_name in ("gate", "distill_learning_rate"):
+        for field_name in ("gate", "distill_learning_rate", "distill_description_noise"):
             value = getattr(self, field_name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value != value:
                 fail(field_name, value, "a number")
-        if (not isinstance(self.distill_description_noise, (int, float)) or isinstance(self.distill_description_noise, bool)
-                or not 0 <= self.distill_description_noise <= 1):
+        if not 0 <= self.distill_description_noise <= 1:
             fail("distill_description_noise", self.distill_description_noise, "a number in [0, 1]")
         if self.distill_learning_rate <= 0:
             fail("distill_learning_rate", self.distill_learning_rate, "a positive number")
