@@ -4,12 +4,14 @@ run's arithmetic limit, and loader RAM as the dataset grows.
 Data: demonstration files written by the collector's own writer (`genbot.data.demos`), for a mix
 of quadrupeds, hexapods and humanoids (8 to 23 joints), filled with random values: throughput
 and memory do not depend on the numbers. (1) Training samples/s of `distill` with the paper-size
-and the `cpu` URMA for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512 in
-per-robot segments), one epoch each, same data, same buffer, under the CLI's OpenMP wait policy
-(PASSIVE), on `distill`'s default of one torch thread and, as the baseline, on two (what a
-distillation inside `genbot study` ran on before); the four alternate over `--rounds` rounds
-(medians), so a host whose speed drifts slows all alike. Printed: mixed/per-robot, one/two
-threads, and the target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26). `--busy`
+and the `cpu` URMA (`--sizes`) for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512
+in per-robot segments), one epoch each in a fresh process, same data, same buffer, under the CLI's
+OpenMP wait policy (PASSIVE), on one torch thread and on two (`genbot distill --threads auto` takes
+two on an idle 2-core host, one beside a busy process); with `--against SRC` (another tree's `src`,
+such as a worktree of an earlier commit) every configuration also runs on that tree, the before of
+a before/after. All configurations alternate over `--rounds` rounds (medians), so a host whose
+speed drifts slows all alike. Printed: mixed/per-robot, two/one threads, this tree against each
+other one, and the target (paper-size per-robot >= 8,000 samples/s on 2 cores, issue 26). `--busy`
 runs it all beside one busy process (`python -c 'while 1: pass'`). (2) The arithmetic limit of
 this machine in this run: the URMA's matmul FLOPs per sample (forward + backward, counted by
 `torch.utils.flop_counter`) and a sustained float32 matmul probe on 2 threads before and after, so
@@ -23,7 +25,7 @@ process on one thread (the baseline), alternating over the rounds. `--spin` time
 paper-size per-robot epoch through `genbot distill` on one thread of a passive OpenMP pool (the
 default, the baseline) against two threads of a spinning one (`OMP_WAIT_POLICY=ACTIVE`, chosen
 before torch loads, so each in its own process), alternating; with `--busy`, beside a busy process.
-Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--profile | --ddp | --spin]
+Run: .venv/bin/python benchmarks/distill.py [--rounds N] [--busy] [--sizes paper cpu] [--against OLD/src] [--profile | --ddp | --spin]
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from busy import busy_process  # noqa: E402
 
+SRC = Path(__file__).resolve().parents[1] / "src"
 ROBOTS = ("quadruped/8", "quadruped/120", "hexapod/8", "hexapod/300", "humanoid/12", "humanoid/300")
 STEPS, ENVS = 200, 256
 
@@ -77,6 +80,25 @@ def stream_peak_rss(files: list[str]) -> None:
     loader = SliceLoader(robots, make_slices(robots, "train", 100, 128, 100), "mixed", 512, 8, 1)
     samples = sum(len(b) for b in loader)
     print(json.dumps({"samples": samples, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
+def one_epoch(tree: str, size: str, mode: str, threads: int, files: list[Path], out: Path) -> dict:
+    """One epoch of `distill` in a fresh process importing genbot from `tree` (a src folder): its
+    history row and best validation loss."""
+    cmd = [sys.executable, __file__, "--epoch", size, mode, str(threads), str(out), *map(str, files)]
+    done = subprocess.run(cmd, env={**os.environ, "PYTHONPATH": tree}, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def epoch_child(size: str, mode: str, threads: str, out: str, files: list[str]) -> None:
+    """Child process: one epoch (the throughput rounds' unit); prints its row as JSON."""
+    from genbot.distill.config import DistillConfig
+    from genbot.distill.train import distill
+    from genbot.policy.config import URMA_PRESETS
+
+    cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
+    metrics = distill([Path(f) for f in files], Path(out), cfg, threads=int(threads))
+    print(json.dumps({**metrics["history"][0], "best_val_loss": metrics["best_val_loss"]}))
 
 
 def _window(joints: list[int]):
@@ -193,10 +215,17 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="profile one paper-size per-robot step instead")
     parser.add_argument("--ddp", action="store_true", help="time one student on 2 DDP processes against 1 process instead")
     parser.add_argument("--spin", action="store_true", help="time 1 passive thread against 2 spinning ones instead (paper size, per-robot)")
+    parser.add_argument("--sizes", nargs="+", default=["paper", "cpu"], choices=["paper", "cpu", "tiny"], help="URMA presets (default: paper cpu)")
+    parser.add_argument("--against", action="append", metavar="SRC",
+                        help="another genbot src folder (e.g. a worktree of an earlier commit) to time beside this one, alternating (repeatable)")
     parser.add_argument("--stream", nargs="+", metavar="FILE", help=argparse.SUPPRESS)  # the RSS probe's own subprocess
+    parser.add_argument("--epoch", nargs="+", help=argparse.SUPPRESS)  # a throughput round's own subprocess
     args = parser.parse_args()
     if args.stream:
         stream_peak_rss(args.stream)
+        return
+    if args.epoch:
+        epoch_child(*args.epoch[:4], args.epoch[4:])
         return
     if args.rounds < 1:
         parser.error(f"--rounds {args.rounds}: expected a positive integer")
@@ -204,10 +233,7 @@ def main() -> None:
     if args.profile:
         profile_step()
         return
-    from genbot.distill.train import distill
-    from genbot.distill.config import DistillConfig
     from genbot.host import machine_line
-    from genbot.policy.config import URMA_PRESETS
 
     print(machine_line())
     probes = [matmul_gflops()]
@@ -222,24 +248,30 @@ def main() -> None:
                 compare_spin(base, tmp, args.rounds)
             return
         big = write_files(tmp / "x4", 4)
+        trees = [str(SRC)] + [str(Path(a).resolve()) for a in args.against or []]
         per_robot_rate = {}
         with busy_process(args.busy):
-            for size in ("paper", "cpu"):
-                rates: dict[tuple[int, str], list[float]] = {(t, m): [] for t in (1, 2) for m in ("per-robot", "mixed")}
+            for size in args.sizes:
+                keys = [(tree, t, m) for tree in trees for t in (1, 2) for m in ("per-robot", "mixed")]
+                rates: dict[tuple[str, int, str], list[float]] = {key: [] for key in keys}
                 for r in range(args.rounds):
-                    for threads, mode in rates:
-                        cfg = DistillConfig(mode=mode, epochs=1, buffer_slices=8, repeat=1, model=URMA_PRESETS[size])
+                    for tree, threads, mode in keys:
                         start = time.perf_counter()
-                        metrics = distill(base, tmp / f"run_{size}_{mode}_{threads}_{r}", cfg, threads=threads)
-                        rates[threads, mode].append(metrics["history"][0]["samples_per_second"])
-                        print(f"{size:5s} URMA {mode:10s} {threads} thread(s) round {r + 1}: {rates[threads, mode][-1]:8.0f} samples/s "
-                              f"(epoch incl. validation {time.perf_counter() - start:.0f} s, val loss {metrics['best_val_loss']:.4f})", flush=True)
+                        row = one_epoch(tree, size, mode, threads, base, tmp / f"run_{len(rates)}_{size}_{mode}_{threads}_{r}_{trees.index(tree)}")
+                        rates[tree, threads, mode].append(row["samples_per_second"])
+                        print(f"{size:5s} URMA {mode:10s} {threads} thread(s) {tree} round {r + 1}: {row['samples_per_second']:8.0f} samples/s "
+                              f"(epoch incl. validation {time.perf_counter() - start:.0f} s, val loss {row['best_val_loss']:.5f})", flush=True)
                 med = {key: statistics.median(v) for key, v in rates.items()}
-                per_robot, mixed = med[1, "per-robot"], med[1, "mixed"]
-                per_robot_rate[size] = per_robot
-                print(f"{size:5s} URMA medians, 1 thread: per-robot {per_robot:.0f}, mixed {mixed:.0f} samples/s; mixed / per-robot {mixed / per_robot:.2f}x; "
-                      f"1 / 2 threads: per-robot {per_robot / med[2, 'per-robot']:.2f}x, mixed {mixed / med[2, 'mixed']:.2f}x"
-                      + (f"; per-robot / the 8,000 samples/s target: {per_robot / 8000:.2f}x" if size == "paper" else ""), flush=True)
+                for tree in trees:
+                    (one, one_mixed), (two, two_mixed) = ((med[tree, t, "per-robot"], med[tree, t, "mixed"]) for t in (1, 2))
+                    print(f"{size:5s} URMA medians, {tree}: per-robot {one:.0f} (1 thread) / {two:.0f} (2 threads), mixed {one_mixed:.0f} / {two_mixed:.0f} "
+                          f"samples/s; mixed / per-robot {one_mixed / one:.2f}x and {two_mixed / two:.2f}x; 2 / 1 threads: per-robot {two / one:.2f}x, "
+                          f"mixed {two_mixed / one_mixed:.2f}x" + (f"; per-robot / the 8,000 samples/s target: {one / 8000:.2f}x (1 thread), "
+                                                                   f"{two / 8000:.2f}x (2 threads)" if size == "paper" else ""), flush=True)
+                for tree in trees[1:]:
+                    print(f"{size:5s} URMA {trees[0]} / {tree}: " + ", ".join(
+                        f"{m} {t} thread(s) {med[trees[0], t, m] / med[tree, t, m]:.2f}x" for t in (1, 2) for m in ("per-robot", "mixed")), flush=True)
+                per_robot_rate[size] = med[trees[0], 1, "per-robot"]
         probes.append(matmul_gflops())
         limit = statistics.mean(probes)
         print(f"matmul probe (float32, {torch.get_num_threads()} threads, idle): {probes[0]:.0f} GFLOP/s before, {probes[1]:.0f} after")

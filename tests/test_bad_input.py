@@ -32,6 +32,8 @@ CASES = [
     (("distill", "--data", "adir", "--weight-decay", "-1"), "--weight-decay"),
     (("distill", "--data", "adir", "--repeat", "0"), "--repeat"),
     (("distill", "--data", "adir", "--description-noise", "1.5"), "--description-noise"),
+    (("distill", "--data", "adir", "--threads", "0"), "--threads: '0': expected auto or a positive integer"),
+    (("distill", "--data", "adir", "--threads", "many"), "--threads: 'many': expected auto or a positive integer"),
     (("generate", "newdir", "--jobs", "0"), "--jobs"),
     (("experts", "--robots", "quadruped:train", "--workers", "0"), "--workers"),
     (("experts", "--robots", "quadruped:train", "--retries", "-1"), "--retries"),

@@ -112,3 +112,17 @@ def test_pool_workers_run_on_their_share_of_the_cores():
     assert all(r["torch"] == share and r["sim"] == str(share) for r in rows), rows
     alone = run_tasks(threads_seen, [0], StageResources(workers=2), lambda x: {"job": x})  # one task: this process, untouched
     assert alone[0]["pid"] == os.getpid() and alone[0]["sim"] == os.environ.get("GENBOT_SIM_THREADS")
+
+
+def test_auto_threads_are_the_idle_cores(monkeypatch):
+    """`genbot distill --threads auto`: the cores idle over a short look at /proc/stat, rounded, at least 1."""
+    from genbot import cpu_threads
+
+    monkeypatch.setattr(cpu_threads.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    for idle_share, threads in ((1.0, 2), (0.5, 1), (0.8, 2), (0.0, 1)):
+        ticks = iter([(0, 0), (round(100 * idle_share), 100)])
+        monkeypatch.setattr(cpu_threads, "_idle_and_total_ticks", lambda: next(ticks))
+        assert cpu_threads.auto_threads(seconds=0) == threads
+    monkeypatch.undo()
+    real = cpu_threads.idle_cores(seconds=0.05)  # the real /proc/stat: a share of this process's cores
+    assert 0 <= real <= len(os.sched_getaffinity(0)) and cpu_threads.auto_threads(seconds=0.05) >= 1

@@ -177,6 +177,21 @@ def test_distillation_lowers_validation_loss(demos, tmp_path, mode, size):
     assert set(metrics["robots"]) == {"quadruped/8", "hexapod/8"}
 
 
+def test_the_distill_command_takes_the_idle_cores_by_default(demos, tmp_path, monkeypatch, capsys):
+    """`genbot distill` (the paper-size student) runs on `--threads auto`: the cores idle when it
+    starts (`genbot.cpu_threads.auto_threads`), recorded in each epoch's row; a number overrides it."""
+    from genbot import cpu_threads
+    from genbot.cli import main
+
+    monkeypatch.setattr(cpu_threads, "auto_threads", lambda seconds=0.3: 2)
+    common = ["--data", str(demos[0].parent), "--epochs", "1", "--batch-size", "16", "--buffer-slices", "4", "--repeat", "1"]
+    for extra, threads in (([], 2), (["--threads", "1"], 1)):
+        out = tmp_path / f"t{threads}"
+        assert main(["distill", *common, "--out", str(out), *extra]) in (0, None)
+        assert [row["threads"] for row in read_jsonl(out / "progress.jsonl")] == [threads]
+        assert f"{threads} torch thread" in capsys.readouterr().out
+
+
 def test_distillation_resumes(demos, tmp_path):
     """Also: a CPU distillation trains on one torch thread by default (`genbot.cpu_threads`), records
     the count in each epoch's row, and hands the caller's count back, even after an error."""

@@ -54,6 +54,19 @@ POSITIVE_FLOAT, NONNEGATIVE_FLOAT, FINITE = _float_type(0.0, low_open=True), _fl
 UNIT_INTERVAL = _float_type(0.0, 1.0)
 
 
+def THREADS(text: str) -> int | str:
+    """An argparse type: `auto` or a positive number of threads."""
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected auto or a positive integer")
+    return value
+
+
 
 class Parser(argparse.ArgumentParser):
     """argparse's own errors as the one line every GenBot error is (no usage block), exit 2."""

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from genbot.cli.args import (
-    COUNT, NONNEGATIVE_FLOAT, POSITIVE, POSITIVE_FLOAT, UNIT_INTERVAL, add_resource_args, add_robot_file_args, command, stage_resources,
+    COUNT, NONNEGATIVE_FLOAT, POSITIVE, POSITIVE_FLOAT, THREADS, UNIT_INTERVAL, add_resource_args, add_robot_file_args, command, stage_resources,
 )
 from genbot.cli.console import progress_bar, rich_console
 from genbot.cli.inputs import policy_env, policy_from, robot_from, slug, urma_from
@@ -52,6 +52,9 @@ def cmd_distill(args: argparse.Namespace) -> None:
         raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
     import h5py
 
+    from torch import device as torch_device
+
+    from genbot.cpu_threads import auto_threads
     from genbot.distill.train import distill
     from genbot.generate.splits import select
     from genbot.generate.variants import RobotId, is_id
@@ -70,11 +73,16 @@ def cmd_distill(args: argparse.Namespace) -> None:
     cfg = DistillConfig(mode=args.mode, epochs=args.epochs, batch_size=args.batch_size, buffer_slices=args.buffer_slices,
                         repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr,
                         description_noise=args.description_noise)
+    device = stage_resources(args).resolved().device
+    threads = args.threads
+    if threads == "auto":  # the idle cores: two threads pay idle, one is faster beside a busy process (genbot.cpu_threads)
+        threads = auto_threads() if torch_device(device).type == "cpu" else None
     console = rich_console()
-    console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs) -> {args.out}")
+    on = "" if threads is None else f", {threads} torch thread{'s' * (threads > 1)}{' (the idle cores)' * (args.threads == 'auto')}"
+    console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs{on}) -> {args.out}")
     with progress_bar(console, "distill") as progress:
         task = progress.add_task("updates", total=None, status="")
-        metrics = distill(files, args.out, cfg, device=stage_resources(args).resolved().device, resume=args.resume, threads=args.threads,
+        metrics = distill(files, args.out, cfg, device=device, resume=args.resume, threads=threads,
                           on_step=lambda row: progress.update(task, completed=row["step"], status=f"epoch {row['epoch']} loss {row['loss']:.4f}"))
     best = metrics["best_val_loss"]  # None on the ranks of a DDP run that do not validate
     console.print(f"best validation loss {'-' if best is None else f'{best:.5f}'}; checkpoints in {args.out}")
@@ -170,8 +178,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--description-noise", type=UNIT_INTERVAL, default=DistillConfig.description_noise, metavar="SIGMA",
                    help="scale each robot's description by 1 + SIGMA N(0, 1) per batch (the study's plans use 0.1; 0: the paper's cloning)")
     p.add_argument("--resume", action="store_true")
-    p.add_argument("--threads", type=POSITIVE, default=1,
-                   help="torch threads on the CPU (default: 1, faster than 2 on a passive OpenMP pool: genbot.cpu_threads)")
+    p.add_argument("--threads", type=THREADS, default="auto",
+                   help="torch threads on the CPU, or auto (the default): the cores idle at the start (genbot.cpu_threads)")
     add_resource_args(p, backend=False)
     p.set_defaults(func=cmd_distill)
 

@@ -64,8 +64,9 @@ def distill(
     on_step: Callable[[dict[str, Any]], None] | None = None, threads: int | None = 1,
 ) -> dict[str, Any]:
     """Train (or resume) a student on `files` into `out`; its metrics. On the CPU it runs on
-    `threads` torch threads (None: the caller's): an update is thousands of small ops, and one
-    thread trained 1.1-2.7x faster than two waking a passive pool (`genbot.cpu_threads`)."""
+    `threads` torch threads (None: the caller's). One by default: a study runs its students side
+    by side, one per core, and one thread is the faster beside a busy neighbour; a lone paper-size
+    student on an idle host trains faster on two (`genbot distill --threads auto`, `genbot.cpu_threads`)."""
     with torch_threads(device, threads):
         return _train(files, out, cfg, device, resume, on_step)
 

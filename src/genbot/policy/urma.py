@@ -16,7 +16,8 @@ by the whole batch ([J, 18], one robot) or given per sample ([B, J, 18]); in the
 everything computed from d_j alone is computed once, and the decoder's first layer is split
 into its three input blocks, so per sample and joint only the small latent product remains.
 A batch is computed as groups (`_Group`): robots of one joint count stacked, so that a mixed
-batch of many robots costs a few passes, not one per robot.
+batch of many robots costs a few passes, not one per robot. The ELUs run in place, so their
+backward reads their output instead of recomputing an exponential.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class _Head(nn.Module):
 
     def description_latent(self, d: torch.Tensor) -> torch.Tensor:
         """f_phi(d_j), the joint-description latent (what the analysis issue plots)."""
-        x = torch.tanh(self.desc_out(F.elu(self.desc_norm(self.desc_in(d)))))
+        x = torch.tanh(self.desc_out(F.elu(self.desc_norm(self.desc_in(d)), inplace=True)))
         return x.clamp(-1 + 1e-8, 1 - 1e-8)
 
     def attention(self, d: torch.Tensor) -> torch.Tensor:
@@ -63,15 +64,15 @@ class URMA(nn.Module):
         self.general = nn.Sequential(nn.Linear(cfg.general_dim, cfg.general_latent_dim), nn.LayerNorm(cfg.general_latent_dim, eps=LN_EPS))
         pooled = cfg.heads * cfg.mask_dim * cfg.joint_latent_dim + cfg.general_latent_dim
         dims = (pooled, *cfg.core_dims)
-        layers: list[nn.Module] = [nn.Linear(dims[0], dims[1]), nn.LayerNorm(dims[1], eps=LN_EPS), nn.ELU()]
+        layers: list[nn.Module] = [nn.Linear(dims[0], dims[1]), nn.LayerNorm(dims[1], eps=LN_EPS), nn.ELU(inplace=True)]
         for i in range(1, len(dims) - 1):
             layers.append(nn.Linear(dims[i], dims[i + 1]))
             if i < len(dims) - 2:
-                layers.append(nn.ELU())
+                layers.append(nn.ELU(inplace=True))
         self.core = nn.Sequential(*layers)
         a = cfg.action_description_dim
         self.action_description = nn.Sequential(
-            nn.Linear(cfg.description_dim, a), nn.LayerNorm(a, eps=LN_EPS), nn.ELU(), nn.Linear(a, a)
+            nn.Linear(cfg.description_dim, a), nn.LayerNorm(a, eps=LN_EPS), nn.ELU(inplace=True), nn.Linear(a, a)
         )
         self.decoder_in = nn.Linear(cfg.core_dims[-1] + cfg.heads * cfg.joint_latent_dim + a, cfg.decoder_dim)
         self.decoder_norm = nn.LayerNorm(cfg.decoder_dim, eps=LN_EPS)
@@ -83,62 +84,78 @@ class URMA(nn.Module):
         """f_phi^h(d_j) of every head, [..., J, heads * mask_dim]."""
         return torch.cat([h.description_latent(d) for h in self.heads], -1)
 
-    def _encode_groups(self, groups: list["_Group"], general_obs: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def _encode_groups(
+        self, groups: list["_Group"], general_obs: torch.Tensor
+    ) -> tuple[torch.Tensor, list[torch.Tensor], torch.Tensor]:
         """(z_action [N, core] of the batch's N rows in batch order, per group the joint-state
-        latents [R, B, J, heads * L]).
+        latents [R, B, J, heads * L], the descriptors of all groups' robots and joints [sum R * J, 18]).
 
         The pooled latent [B, heads * M * L] is linear in the joint-state latents, so for a robot's
         rows (shared d) the core's first layer can be folded into the attention: per head,
-        K[j, l, :] = sum_m attention[j, m] W[:, m, l], computed once per robot (one batched matrix
-        product per group), and then each sample costs a [heads * J * L] x core product instead of
-        [heads * M * L] x core (paper size, 12 joints: 288 against 3,072). A group is folded only
-        where that costs less (rows per robot > J / (1 - J / M)); both orders give the same numbers
-        to float rounding. The first layer's weight is split once (not sliced per use, whose
-        backward would zero-fill a full-size gradient per slice).
+        K[j, l, :] = sum_m attention[j, m] W[:, m, l], computed once per robot, and then each sample
+        costs a [heads * J * L] x core product instead of [heads * M * L] x core (paper size, 12
+        joints: 288 against 3,072). A group is folded only where that costs less (rows per robot
+        > J / (1 - J / M)); both orders give the same numbers to float rounding. Everything that
+        depends on d alone (the attention, the fold) runs once for all groups' robots, as one
+        product per layer. The first layer's weight is transposed once, as a whole: each head's
+        block is then a plain [M, L * core] matrix and the gradient returns in one transpose
+        (splitting it first and permuting a block made the backward gather it element by element:
+        13 ms of a 108 ms paper-size step, benchmarks/distill.py --profile).
         """
         heads, m, latent = len(self.heads), self.cfg.mask_dim, self.cfg.joint_latent_dim
         first = self.core[0]
-        w, w_general = first.weight.split([heads * m * latent, self.cfg.general_latent_dim], 1)
-        projected, states, rows, w_by_head = [], [], [], None
-        for g in groups:
-            attention = [head.attention(g.d) for head in self.heads]  # [R, J, M] each
-            state = [F.elu(head.state(g.joint_obs)) for head in self.heads]  # [R, B, J, L] each
+        wt, wt_general = first.weight.t().contiguous().split([heads * m * latent, self.cfg.general_latent_dim])
+        d = torch.cat([g.d.flatten(0, 1) for g in groups])
+        attention = torch.stack([head.attention(d) for head in self.heads])  # [heads, sum R * J, M]
+        per_group = attention.split([g.d.shape[0] * g.d.shape[1] for g in groups], 1)
+        folds = [j < m and b * (1 - j / m) > j for b, j in (g.joint_obs.shape[1:3] for g in groups)]
+        if any(folds):  # [heads, rows, M] @ [heads, M, L * out]: K of every folded robot, one product
+            folded = attention if all(folds) else torch.cat([a for a, f in zip(per_group, folds) if f], 1)
+            ks = iter((folded @ wt.view(heads, m, -1)).split([a.shape[1] for a, f in zip(per_group, folds) if f], 1))
+        projected, states, rows = [], [], []
+        for g, a, fold in zip(groups, per_group, folds):
+            state = [F.elu(head.state(g.joint_obs), inplace=True) for head in self.heads]  # [R, B, J, L] each
             if g.mask is not None:
                 state = [s * g.mask.to(s.dtype)[..., None] for s in state]
             r, b, j = g.joint_obs.shape[:3]
-            if j < m and b * (1 - j / m) > j:  # [heads, R * J, M] @ [heads, M, L * out] -> K [R, heads * J * L, out]
-                if w_by_head is None:
-                    w_by_head = w.view(-1, heads, m, latent).permute(1, 2, 3, 0).reshape(heads, m, -1)
-                k = (torch.stack(attention).flatten(1, 2) @ w_by_head).view(heads, r, j * latent, -1).transpose(0, 1)
-                x = torch.stack(state, 2).flatten(2) @ k.reshape(r, heads * j * latent, -1)
+            if fold:  # sum over heads of [R, B, J * L] @ K_h [R, J * L, out], K_h a view of the one product
+                x = None
+                for s, k in zip(state, next(ks).view(heads, r, j * latent, -1).unbind()):
+                    x = s.flatten(2) @ k if x is None else torch.baddbmm(x, s.flatten(2), k)
             else:
-                x = torch.cat([torch.einsum("rjm,rbjl->rbml", a, s).flatten(2) for a, s in zip(attention, state)], -1) @ w.T
+                a = a.view(heads, r, j, m)
+                x = torch.cat([torch.einsum("rjm,rbjl->rbml", a[h], s).flatten(2) for h, s in enumerate(state)], -1) @ wt
             projected.append(x.flatten(0, 1) if g.keep is None else x[g.keep])
             states.append(torch.cat(state, -1))
             rows.append(g.rows)
         x = torch.cat(projected)
         if len(groups) > 1:  # back into batch order
             x = x[torch.argsort(torch.cat(rows))]
-        x = x + F.linear(self.general(general_obs), w_general, first.bias)
+        x = x + torch.addmm(first.bias, self.general(general_obs), wt_general)
         for layer in list(self.core)[1:]:
             x = layer(x)
-        return x, states
+        return x, states, d
 
-    def _decode(self, z: torch.Tensor, groups: list["_Group"], states: list[torch.Tensor]) -> list[torch.Tensor]:
+    def _decode(self, z: torch.Tensor, groups: list["_Group"], states: list[torch.Tensor], d: torch.Tensor) -> list[torch.Tensor]:
         """Actions [R, B, J] per group (padding rows hold garbage) from z_action [N, core].
 
         decoder_in([z, states, g(d)]) runs as a sum of three products, each at its own rate: z per
-        row (once for all groups), the joint states per row and joint, g(d) per robot and joint.
-        Its weight is split once (slicing it per group would zero-fill a full-size gradient each)."""
+        row, the joint states per row and joint, g(d) (with the bias) per robot and joint, once for
+        all groups' robots. Its weight is split once (slicing it per group would zero-fill a
+        full-size gradient each)."""
         c, s = self.cfg.core_dims[-1], self.cfg.heads * self.cfg.joint_latent_dim
         w_z, w_states, w_description = self.decoder_in.weight.split([c, s, self.cfg.action_description_dim], 1)
         zw = z @ w_z.T
+        descriptions = F.linear(self.action_description(d), w_description, self.decoder_in.bias).split(
+            [g.d.shape[0] * g.d.shape[1] for g in groups])
         out = []
-        for g, state in zip(groups, states):
-            r, rows = g.joint_obs.shape[:2]
-            hidden = ((zw.view(r, rows, -1) if g.padded_rows is None else zw[g.padded_rows])[:, :, None, :]
-                      + state.detach() @ w_states.T + (self.action_description(g.d) @ w_description.T)[:, None] + self.decoder_in.bias)
-            actions = self.decoder_out(F.elu(self.decoder_norm(hidden))).squeeze(-1).clamp(-spec.ACTION_CLIP, spec.ACTION_CLIP)
+        for g, state, description in zip(groups, states, descriptions):
+            r, rows, j = g.joint_obs.shape[:3]
+            z_rows = zw.view(r, rows, -1) if g.padded_rows is None else zw[g.padded_rows]
+            hidden = torch.addmm((z_rows[:, :, None, :] + description.view(r, 1, j, -1)).flatten(0, 2),
+                                 state.detach().flatten(0, 2), w_states.T)
+            actions = self.decoder_out(F.elu(self.decoder_norm(hidden), inplace=True)).view(r, rows, j)
+            actions = actions.clamp(-spec.ACTION_CLIP, spec.ACTION_CLIP)
             out.append(actions if g.mask is None else actions * g.mask.to(actions.dtype))
         return out
 
@@ -146,7 +163,7 @@ class URMA(nn.Module):
         self, d: torch.Tensor, joint_obs: torch.Tensor, general_obs: torch.Tensor, mask: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(z_action [B, core], joint-state latents [B, J, heads * 8])."""
-        z, [states] = self._encode_groups([_Group.of_batch(d, joint_obs, mask)], general_obs)
+        z, [states], _ = self._encode_groups([_Group.of_batch(d, joint_obs, mask)], general_obs)
         return z, states.flatten(0, 1)
 
     def forward(
@@ -157,8 +174,8 @@ class URMA(nn.Module):
         if isinstance(d, (list, tuple)):
             return self.forward_segments(d, joint_obs, general_obs)
         g = _Group.of_batch(d, joint_obs, mask)
-        z, states = self._encode_groups([g], general_obs)
-        return self._decode(z, [g], states)[0].flatten(0, 1)
+        z, states, descriptors = self._encode_groups([g], general_obs)
+        return self._decode(z, [g], states, descriptors)[0].flatten(0, 1)
 
     def forward_segments(
         self, ds: list[torch.Tensor], joint_obs: list[torch.Tensor], general_obs: list[torch.Tensor]
@@ -175,9 +192,9 @@ class URMA(nn.Module):
         The same numbers as `forward` on each segment alone.
         """
         groups = _Group.of_segments(list(ds), list(joint_obs))
-        z, states = self._encode_groups(groups, torch.cat(list(general_obs)))
+        z, states, descriptors = self._encode_groups(groups, torch.cat(list(general_obs)))
         out: list[torch.Tensor] = [torch.empty(0)] * len(ds)
-        for g, actions in zip(groups, self._decode(z, groups, states)):
+        for g, actions in zip(groups, self._decode(z, groups, states, descriptors)):
             for k, (i, n) in enumerate(zip(g.segments, g.sizes)):
                 out[i] = actions[k, :n]
         return out
