@@ -52,8 +52,6 @@ def cmd_distill(args: argparse.Namespace) -> None:
         raise GenbotError(f"--data {args.data}: no .h5 demonstration files there")
     import h5py
 
-    from torch import device as torch_device
-
     from genbot.cpu_threads import auto_threads
     from genbot.distill.train import distill
     from genbot.generate.splits import select
@@ -74,12 +72,14 @@ def cmd_distill(args: argparse.Namespace) -> None:
                         repeat=args.repeat, weight_decay=args.weight_decay, learning_rate=args.lr,
                         description_noise=args.description_noise)
     device = stage_resources(args).resolved().device
-    threads = args.threads
+    threads, on_cpu = args.threads, device.split(":")[0] == "cpu"
     if threads == "auto":  # the idle cores: two threads pay idle, one is faster beside a busy process (genbot.cpu_threads)
-        threads = auto_threads() if torch_device(device).type == "cpu" else None
+        threads = auto_threads() if on_cpu else None
     console = rich_console()
-    on = "" if threads is None else f", {threads} torch thread{'s' * (threads > 1)}{' (the idle cores)' * (args.threads == 'auto')}"
-    console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs{on}) -> {args.out}")
+    where = ""
+    if on_cpu:
+        where = f", {threads} torch thread" + ("s" if threads > 1 else "") + (" (the idle cores)" if args.threads == "auto" else "")
+    console.print(f"distilling {len(files)} robots ({cfg.mode}, {cfg.epochs} epochs{where}) -> {args.out}")
     with progress_bar(console, "distill") as progress:
         task = progress.add_task("updates", total=None, status="")
         metrics = distill(files, args.out, cfg, device=device, resume=args.resume, threads=threads,

@@ -119,9 +119,10 @@ class URMA(nn.Module):
                 state = [s * g.mask.to(s.dtype)[..., None] for s in state]
             r, b, j = g.joint_obs.shape[:3]
             if fold:  # sum over heads of [R, B, J * L] @ K_h [R, J * L, out], K_h a view of the one product
-                x = None
-                for s, k in zip(state, next(ks).view(heads, r, j * latent, -1).unbind()):
-                    x = s.flatten(2) @ k if x is None else torch.baddbmm(x, s.flatten(2), k)
+                k = next(ks).view(heads, r, j * latent, -1).unbind()
+                x = state[0].flatten(2) @ k[0]
+                for s, k_head in zip(state[1:], k[1:]):
+                    x = torch.baddbmm(x, s.flatten(2), k_head)
             else:
                 a = a.view(heads, r, j, m)
                 x = torch.cat([torch.einsum("rjm,rbjl->rbml", a[h], s).flatten(2) for h, s in enumerate(state)], -1) @ wt
