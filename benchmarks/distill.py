@@ -2,7 +2,7 @@
 run's arithmetic limit, and loader RAM as the dataset grows.
 
 Data: demonstration files written by the collector's own writer (`genbot.data.demos`), for a mix
-of quadrupeds, hexapods and humanoids (8 to 23 joints), filled with random values: throughput
+of quadrupeds, hexapods and humanoids (12 to 30 joints), filled with random values: throughput
 and memory do not depend on the numbers. (1) Training samples/s of `distill` with the paper-size
 and the `cpu` URMA (`--sizes`) for `per-robot` (batch 64 x 8 accumulation) and `mixed` (batch 512
 in per-robot segments), one epoch each in a fresh process, same data, same buffer, under the CLI's
@@ -257,7 +257,7 @@ def main() -> None:
                 for r in range(args.rounds):
                     for tree, threads, mode in keys:
                         start = time.perf_counter()
-                        row = one_epoch(tree, size, mode, threads, base, tmp / f"run_{len(rates)}_{size}_{mode}_{threads}_{r}_{trees.index(tree)}")
+                        row = one_epoch(tree, size, mode, threads, base, tmp / f"run_{size}_{mode}_{threads}_{r}_{trees.index(tree)}")
                         rates[tree, threads, mode].append(row["samples_per_second"])
                         print(f"{size:5s} URMA {mode:10s} {threads} thread(s) {tree} round {r + 1}: {row['samples_per_second']:8.0f} samples/s "
                               f"(epoch incl. validation {time.perf_counter() - start:.0f} s, val loss {row['best_val_loss']:.5f})", flush=True)
