@@ -132,9 +132,9 @@ def test_a_per_robot_window_in_one_pass_equals_accumulating_its_mini_batches():
     for b in window:
         loss = masked_mse(model(b.d.expand(64, *b.d.shape), b.joint_obs, b.general_obs), b.actions, None) / len(window)
         loss.backward()
-        accumulated += float(loss)
+        accumulated += loss.item()
     grad_accumulated = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])
-    assert abs(float(folded) - accumulated) < 1e-5
+    assert abs(folded.item() - accumulated) < 1e-5
     torch.testing.assert_close(grad_folded, grad_accumulated, atol=1e-5, rtol=1e-4)
 
 

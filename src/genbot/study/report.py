@@ -85,7 +85,8 @@ def figure(table, path: Path) -> None:
         ax.set_title(title)
         ax.set_xlabel("trajectory fraction per robot" if names == ("C8",) else "number of training embodiments")
         ax.set_ylabel("mean test return")
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:  # a panel whose curves have no points yet has nothing to name
+            ax.legend(fontsize=8)
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
