@@ -107,7 +107,7 @@ class URMA(nn.Module):
         wt, wt_general = first.weight.t().contiguous().split([heads * m * latent, self.cfg.general_latent_dim])
         d = torch.cat([g.d.flatten(0, 1) for g in groups])
         attention = torch.stack([head.attention(d) for head in self.heads])  # [heads, sum R * J, M]
-        per_group = attention.split([g.d.shape[0] * g.d.shape[1] for g in groups], 1)
+        per_group = attention.split([g.descriptor_rows for g in groups], 1)
         folds = [j < m and b * (1 - j / m) > j for b, j in (g.joint_obs.shape[1:3] for g in groups)]
         if any(folds):  # [heads, rows, M] @ [heads, M, L * out]: K of every folded robot, one product
             folded = attention if all(folds) else torch.cat([a for a, f in zip(per_group, folds) if f], 1)
@@ -148,7 +148,7 @@ class URMA(nn.Module):
         w_z, w_states, w_description = self.decoder_in.weight.split([c, s, self.cfg.action_description_dim], 1)
         zw = z @ w_z.T
         descriptions = F.linear(self.action_description(d), w_description, self.decoder_in.bias).split(
-            [g.d.shape[0] * g.d.shape[1] for g in groups])
+            [g.descriptor_rows for g in groups])
         out = []
         for g, state, description in zip(groups, states, descriptions):
             r, rows, j = g.joint_obs.shape[:3]
@@ -224,6 +224,11 @@ class _Group:
     keep: torch.Tensor | None = None
     rows: torch.Tensor | None = None
     padded_rows: torch.Tensor | None = None
+
+    @property
+    def descriptor_rows(self) -> int:
+        """Its robots' joints, R * J: its share of the batch's descriptor rows."""
+        return self.d.shape[0] * self.d.shape[1]
 
     @staticmethod
     def of_batch(d: torch.Tensor, joint_obs: torch.Tensor, mask: torch.Tensor | None) -> "_Group":
